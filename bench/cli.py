@@ -1,0 +1,50 @@
+"""The ``ndqp`` command line."""
+
+from __future__ import annotations
+
+import sys
+
+import click
+
+from bench import __version__
+from problems import noise, paths, robots, schemes, synthetic
+from problems.errors import ConfigError
+
+_LISTS = {
+    "robots": (robots.REGISTRY, "robot"),
+    "paths": (paths.REGISTRY, "path"),
+    "schemes": (schemes.REGISTRY, "scheme"),
+    "noises": (noise.REGISTRY, "noise kind"),
+    "synthetic": (synthetic.REGISTRY, "synthetic problem"),
+}
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, prog_name="ndqp")
+def cli() -> None:
+    """ndqp-bench: neural-dynamics against conventional QP solvers on robot control QPs."""
+
+
+@cli.command("list")
+@click.argument("what", required=False, type=click.Choice(sorted(_LISTS)))
+def list_command(what: str | None) -> None:
+    """List what can be benchmarked (default: everything)."""
+    for key in [what] if what else sorted(_LISTS):
+        registry, _ = _LISTS[key]
+        click.echo(f"{key}:")
+        width = max(len(name) for name in registry.names())
+        for name in registry.names():
+            click.echo(f"  {name:<{width}}  {registry.describe(name)}")
+
+
+def main() -> None:
+    """Entry point: user errors print one line and exit with status 2."""
+    try:
+        cli.main(standalone_mode=True)
+    except ConfigError as exc:
+        click.echo(f"ndqp: error: {exc}", err=True)
+        sys.exit(2)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,172 @@
+"""Measurement noise DeltaN(t) and the channel through which it enters a posed step.
+
+Kinds (t in [s], vectors of the KKT size n+m unless the channel says otherwise):
+
+* ``none``: zero.
+* ``constant``: scale * [1, 2, ..., 9] (the authors' vector; repeated for other sizes).
+* ``linear``: scale * t * [1, ..., 1].
+* ``harmonic``: scale * [2 sin w, 4 cos 2w, -5 sin 3w, cos 3w, -sin 3w, 3 cos w, -sin w,
+  -sin 2w, cos w], w = pi t / T (the authors' 9-component signal, scale 1.5; the
+  pattern repeats for other sizes).
+* ``random-uniform``: scale * U[0, 1) per component (the authors' "random", scale 0.1).
+* ``random-gaussian``: scale * N(0, 1) per component.
+
+The random kinds are a deterministic function of (seed, t): the same time gives the
+same sample whichever solver asks and in whatever order, so every solver sees identical
+data.
+
+Channels, i.e. where DeltaN enters:
+
+* ``rate``: added to dZ = [-dp; db], the paper's perturbed neural model (section 4);
+  only solvers that use the rates (neural dynamics) see it.
+* ``value``: added to Z = [-p; b]: the posed QP itself is wrong, for every solver.
+* ``state``: added to the measured joint angles q before posing (first n components).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from problems.errors import ConfigError
+from problems.registry import Registry
+from problems.step import QPStep
+
+CHANNELS = ("rate", "value", "state")
+
+_HARMONIC = (
+    (2.0, np.sin, 1),
+    (4.0, np.cos, 2),
+    (-5.0, np.sin, 3),
+    (1.0, np.cos, 3),
+    (-1.0, np.sin, 3),
+    (3.0, np.cos, 1),
+    (-1.0, np.sin, 1),
+    (-1.0, np.sin, 2),
+    (1.0, np.cos, 1),
+)
+
+#: kind -> (default scale, description)
+KINDS = {
+    "none": (0.0, "no noise"),
+    "constant": (1.0, "scale * [1, 2, ..., 9]"),
+    "linear": (1.0, "scale * t * [1, ..., 1]"),
+    "harmonic": (1.5, "scale * the authors' 9 sines and cosines of pi t / T"),
+    "random-uniform": (0.1, "scale * U[0, 1), seeded by (seed, t)"),
+    "random-gaussian": (0.1, "scale * N(0, 1), seeded by (seed, t)"),
+}
+
+
+@dataclass(frozen=True)
+class Noise:
+    """A noise signal and its channel.
+
+    Attributes
+    ----------
+    kind
+        One of :data:`KINDS`.
+    scale
+        Amplitude multiplier (units of the perturbed quantity).
+    channel
+        One of :data:`CHANNELS`.
+    duration
+        T [s] in the harmonic frequency w = pi t / T.
+    seed
+        Seed of the random kinds.
+    """
+
+    kind: str
+    scale: float
+    channel: str = "rate"
+    duration: float = 8.0
+    seed: int = 0
+
+    def sample(self, t: float, size: int) -> np.ndarray:
+        """DeltaN(t), a vector of ``size`` components."""
+        t = float(t)
+        index = np.arange(size)
+        if self.kind == "none":
+            base = np.zeros(size)
+        elif self.kind == "constant":
+            base = (index % 9 + 1).astype(float)
+        elif self.kind == "linear":
+            base = np.full(size, t)
+        elif self.kind == "harmonic":
+            w = np.pi * t / self.duration
+            base = np.array([c * f(k * w) for c, f, k in (_HARMONIC[i % 9] for i in index)])
+        else:
+            # Key the generator on the time in integer nanoseconds, not on a call count.
+            rng = np.random.default_rng([self.seed, round(t * 1e9)])
+            base = rng.random(size) if self.kind == "random-uniform" else rng.standard_normal(size)
+        return self.scale * base
+
+    def apply(self, step: QPStep, t: float | None = None) -> QPStep:
+        """The step with the noise at time t (default ``step.t``) added on the rate or
+        value channel; unchanged for the state channel (see :meth:`perturb_state`)."""
+        if self.kind == "none" or self.channel == "state":
+            return step
+        n = step.n
+        delta = self.sample(step.t if t is None else t, n + step.m)
+        label = f"{self.kind} x{self.scale:g} on {self.channel}"
+        # Z = [-p; b], so DeltaN's first n components subtract from p (or dp).
+        if self.channel == "rate":
+            return dataclasses.replace(
+                step, dp=step.dp - delta[:n], db=step.db + delta[n:], noise=label
+            )
+        return dataclasses.replace(step, p=step.p - delta[:n], b=step.b + delta[n:], noise=label)
+
+    def perturb_state(self, q: np.ndarray, t: float) -> np.ndarray:
+        """Measured joint angles: q + DeltaN(t)[:n] on the state channel, else q."""
+        if self.kind == "none" or self.channel != "state":
+            return q
+        return q + self.sample(t, q.shape[0])
+
+
+def _factory(kind: str):
+    default_scale = KINDS[kind][0]
+
+    def make(
+        scale: float | None = None,
+        channel: str = "rate",
+        duration: float = 8.0,
+        seed: int = 0,
+    ) -> Noise:
+        scale = default_scale if scale is None else float(scale)
+        if not np.isfinite(scale) or scale < 0:
+            raise ConfigError(f"noise {kind!r}: scale must be finite and >= 0, got {scale}")
+        if channel not in CHANNELS:
+            valid = ", ".join(CHANNELS)
+            raise ConfigError(
+                f"noise {kind!r}: unknown channel {channel!r}; valid channels: {valid}"
+            )
+        duration = float(duration)
+        if not np.isfinite(duration) or duration <= 0:
+            raise ConfigError(f"noise {kind!r}: duration must be > 0 s, got {duration}")
+        if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+            raise ConfigError(f"noise {kind!r}: seed must be a non-negative integer, got {seed!r}")
+        return Noise(kind, scale, channel, duration, int(seed))
+
+    return make
+
+
+REGISTRY: Registry[Noise] = Registry("noise")
+for _kind, (_scale, _help) in KINDS.items():
+    REGISTRY.register(_kind, _factory(_kind), _help)
+
+
+def load(
+    kind: str,
+    scale: float | None = None,
+    channel: str = "rate",
+    duration: float = 8.0,
+    seed: int = 0,
+) -> Noise:
+    """A noise by kind; ``scale`` None takes the authors' scale for that kind."""
+    return REGISTRY.load(kind, scale=scale, channel=channel, duration=duration, seed=seed)
+
+
+def names() -> list[str]:
+    """All noise kinds."""
+    return REGISTRY.names()

@@ -1,0 +1,158 @@
+"""The Robot: a Pinocchio model with one end-effector point and its kinematics/dynamics."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import pinocchio as pin
+
+from problems.errors import ConfigError
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+class PointKinematics(NamedTuple):
+    """End-effector position terms at one state, from one Pinocchio pass.
+
+    Attributes
+    ----------
+    position
+        F(q), end-effector point in the world frame, shape (3,) [m].
+    jacobian
+        J(q) = dF/dq, shape (3, n) [m/rad].
+    jacobian_rate
+        dJ/dt at (q, dq), shape (3, n) [m/(rad s)].
+    """
+
+    position: np.ndarray
+    jacobian: np.ndarray
+    jacobian_rate: np.ndarray
+
+
+class Robot:
+    """A serial arm whose task is the position of one end-effector frame.
+
+    All quantities come from Pinocchio. Angles in [rad], lengths in [m], time in [s],
+    torques in [N m]. The world frame is the frame gravity is expressed in (z up).
+
+    Parameters
+    ----------
+    name
+        Registry name, e.g. ``"jaco2"``.
+    model
+        A ``pinocchio.Model`` with revolute or prismatic joints only (nq == nv).
+    frame
+        Name of the end-effector frame in ``model``.
+    q0
+        Start configuration theta0 (n,) [rad]: the paper's for the JACO2, a
+        well-conditioned pose otherwise.
+    description
+        One line for listings.
+
+    Notes
+    -----
+    A Robot owns one ``pinocchio.Data`` and is therefore not thread safe; give each
+    thread or process its own Robot (they are cheap to load).
+    """
+
+    def __init__(
+        self,
+        name: str,
+        model: pin.Model,
+        frame: str,
+        q0: np.ndarray,
+        description: str = "",
+    ) -> None:
+        if model.nq != model.nv:
+            raise ConfigError(
+                f"robot {name!r}: nq={model.nq} != nv={model.nv}; only revolute and "
+                "prismatic joints are supported (no continuous or free joints)"
+            )
+        if not model.existFrame(frame):
+            valid = ", ".join(f.name for f in model.frames)
+            raise ConfigError(f"robot {name!r} has no frame {frame!r}; frames: {valid}")
+        q0 = np.asarray(q0, dtype=float).reshape(-1)
+        if q0.shape != (model.nq,):
+            raise ConfigError(f"robot {name!r}: q0 has {q0.size} entries, expected {model.nq}")
+        self.name = name
+        self.model = model
+        self.data = model.createData()
+        self.frame = frame
+        self.frame_id = model.getFrameId(frame)
+        self.q0 = q0
+        self.q0.setflags(write=False)
+        self.description = description
+
+    @property
+    def n(self) -> int:
+        """Number of joints (degrees of freedom)."""
+        return self.model.nv
+
+    def __repr__(self) -> str:
+        return f"Robot({self.name!r}, n={self.n}, frame={self.frame!r})"
+
+    def _q(self, q: np.ndarray) -> np.ndarray:
+        q = np.asarray(q, dtype=float)
+        if q.shape != (self.n,):
+            raise ValueError(
+                f"{self.name}: expected a joint vector of shape ({self.n},), got {q.shape}"
+            )
+        return q
+
+    # -- kinematics -------------------------------------------------------------------
+
+    def position(self, q: np.ndarray) -> np.ndarray:
+        """End-effector position F(q) in the world frame, (3,) [m]."""
+        pin.forwardKinematics(self.model, self.data, self._q(q))
+        return pin.updateFramePlacement(self.model, self.data, self.frame_id).translation.copy()
+
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
+        """Position Jacobian J(q) = dF/dq, (3, n) [m/rad]."""
+        jac = pin.computeFrameJacobian(self.model, self.data, self._q(q), self.frame_id, _LWA)
+        return jac[:3].copy()
+
+    def jacobian_rate(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """Time derivative of J along the motion (q, dq), (3, n) [m/(rad s)]."""
+        return self.point_kinematics(q, dq).jacobian_rate
+
+    def point_kinematics(self, q: np.ndarray, dq: np.ndarray) -> PointKinematics:
+        """F, J and dJ/dt in one Pinocchio pass (what a scheme needs per step)."""
+        model, data = self.model, self.data
+        pin.computeJointJacobiansTimeVariation(model, data, self._q(q), self._q(dq))
+        placement = pin.updateFramePlacement(model, data, self.frame_id)
+        jac = pin.getFrameJacobian(model, data, self.frame_id, _LWA)
+        jac_rate = pin.getFrameJacobianTimeVariation(model, data, self.frame_id, _LWA)
+        return PointKinematics(placement.translation.copy(), jac[:3].copy(), jac_rate[:3].copy())
+
+    # -- dynamics ---------------------------------------------------------------------
+
+    def mass(self, q: np.ndarray) -> np.ndarray:
+        """Joint-space inertia matrix M(q), symmetric (n, n) [kg m^2]."""
+        upper = pin.crba(self.model, self.data, self._q(q))
+        # crba fills only the upper triangle.
+        return np.triu(upper) + np.triu(upper, 1).T
+
+    def mass_rate(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """dM/dt along (q, dq) = C + C' with C Pinocchio's Coriolis matrix, (n, n)."""
+        coriolis = pin.computeCoriolisMatrix(self.model, self.data, self._q(q), self._q(dq))
+        return coriolis + coriolis.T
+
+    def nonlinear(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """h(q, dq) = C(q, dq) dq + g(q): Coriolis, centrifugal and gravity, (n,) [N m]."""
+        return pin.nonLinearEffects(self.model, self.data, self._q(q), self._q(dq)).copy()
+
+    def nonlinear_rate(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
+        """dh/dt = dh/dq dq + dh/ddq ddq along (q, dq, ddq), (n,) [N m/s].
+
+        From ``computeRNEADerivatives`` at zero acceleration, where RNEA returns h.
+        """
+        zero = np.zeros(self.n)
+        dtau_dq, dtau_dv, _ = pin.computeRNEADerivatives(
+            self.model, self.data, self._q(q), self._q(dq), zero
+        )
+        return dtau_dq @ dq + dtau_dv @ self._q(ddq)
+
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        """Generalized gravity g(q), (n,) [N m]."""
+        return pin.computeGeneralizedGravity(self.model, self.data, self._q(q)).copy()

@@ -1,0 +1,82 @@
+"""What every scheme shares: a robot, a path, parameter checks and the state update."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+
+from problems.errors import ConfigError
+from problems.paths import Path
+from problems.robots import Robot
+from problems.step import QPStep
+
+
+def check_gain(scheme: str, name: str, value: float, upper: float | None = None) -> float:
+    """A finite, non-negative gain (at most ``upper``), else ConfigError."""
+    value = float(value)
+    if not np.isfinite(value) or value < 0 or (upper is not None and value > upper):
+        bound = f"in [0, {upper}]" if upper is not None else "finite and >= 0"
+        raise ConfigError(f"scheme {scheme!r}: {name} must be {bound}, got {value}")
+    return value
+
+
+class Scheme(ABC):
+    """Poses the QP of one control law along a path for a robot.
+
+    Attributes
+    ----------
+    name
+        Registry name.
+    level
+        ``"velocity"`` (x = dq [rad/s]) or ``"acceleration"`` (x = ddq [rad/s^2]).
+    robot, path
+        What is controlled and the desired end-effector path.
+    q_ref
+        theta0, the configuration the redundancy resolution returns to [rad].
+    """
+
+    name: str
+    level: str
+
+    def __init__(self, robot: Robot, path: Path, q_ref: np.ndarray | None = None) -> None:
+        if not isinstance(robot, Robot):
+            raise ConfigError(f"scheme {self.name!r}: robot must be a problems.robots.Robot")
+        if not isinstance(path, Path):
+            raise ConfigError(f"scheme {self.name!r}: path must be a problems.paths.Path")
+        self.robot = robot
+        self.path = path
+        self.q_ref = robot.q0 if q_ref is None else robot._q(np.array(q_ref, dtype=float))
+
+    @property
+    def n(self) -> int:
+        """Number of decision variables (the robot's joints)."""
+        return self.robot.n
+
+    @property
+    def m(self) -> int:
+        """Number of task rows (end-effector position: 3)."""
+        return 3
+
+    @abstractmethod
+    def pose(
+        self, t: float, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray | None = None
+    ) -> QPStep:
+        """The QP at time t [s] for the measured state q [rad], dq [rad/s] (and, where the
+        rates need it, ddq [rad/s^2])."""
+
+    @abstractmethod
+    def advance(
+        self, q: np.ndarray, dq: np.ndarray, x: np.ndarray, h: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The robot state after applying solution x for one control period h [s]."""
+
+    def params(self) -> dict[str, float]:
+        """The scheme's parameters, for result tables."""
+        return {}
+
+    def _state(self, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        q, dq = self.robot._q(q), self.robot._q(dq)
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(dq))):
+            raise ValueError(f"{self.name}: the joint state is not finite (q={q}, dq={dq})")
+        return q, dq

@@ -1,0 +1,145 @@
+"""QPStep: one time step's equality-constrained QP and its time derivatives.
+
+    minimize 1/2 x'Q x + p'x   subject to   J x = b
+
+KKT system A Y = Z with A = [[Q, J'], [J, 0]], Y = [x; lam], Z = [-p; b], and its rates
+dA = [[dQ, dJ'], [dJ, 0]], dZ = [-dp; db] (REFERENCE.md section 1).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from problems.errors import SingularStepError
+
+#: Below this ratio of smallest to largest singular value, J is treated as rank deficient.
+RANK_TOLERANCE = 1e-10
+
+
+@dataclass(frozen=True, eq=False)
+class QPStep:
+    """The QP posed at time ``t`` with its rates (what every solver receives).
+
+    Attributes
+    ----------
+    t
+        Time [s].
+    Q, p
+        Cost Hessian (n, n), symmetric, and linear term (n,).
+    J, b
+        Equality constraint matrix (m, n) and right-hand side (m,).
+    dQ, dp, dJ, db
+        Time derivatives of Q, p, J, b [per s].
+    finite_difference
+        Names of the rate terms that were obtained by finite differences rather than
+        analytically (empty when every rate is analytic).
+    noise
+        Description of the noise applied to this step ("" when noise free).
+    """
+
+    t: float
+    Q: np.ndarray
+    p: np.ndarray
+    J: np.ndarray
+    b: np.ndarray
+    dQ: np.ndarray
+    dp: np.ndarray
+    dJ: np.ndarray
+    db: np.ndarray
+    finite_difference: tuple[str, ...] = ()
+    noise: str = ""
+    _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        n, m = self.n, self.m
+        shapes = {
+            "Q": (n, n), "p": (n,), "J": (m, n), "b": (m,),
+            "dQ": (n, n), "dp": (n,), "dJ": (m, n), "db": (m,),
+        }  # fmt: skip
+        for name, shape in shapes.items():
+            value = getattr(self, name)
+            if not isinstance(value, np.ndarray) or value.shape != shape:
+                got = getattr(value, "shape", type(value).__name__)
+                raise ValueError(f"QPStep.{name}: expected an array of shape {shape}, got {got}")
+            # Steps are shared by every solver: freeze the arrays so none can alter them.
+            value.setflags(write=False)
+
+    @property
+    def n(self) -> int:
+        """Number of decision variables."""
+        return self.Q.shape[0]
+
+    @property
+    def m(self) -> int:
+        """Number of equality constraints."""
+        return self.J.shape[0]
+
+    def kkt(self) -> tuple[np.ndarray, np.ndarray]:
+        """KKT matrix A (n+m, n+m) and right-hand side Z (n+m,)."""
+        if "kkt" not in self._cache:
+            self._cache["kkt"] = _frozen(
+                _kkt_matrix(self.Q, self.J), np.concatenate([-self.p, self.b])
+            )
+        return self._cache["kkt"]
+
+    def kkt_rate(self) -> tuple[np.ndarray, np.ndarray]:
+        """Time derivatives dA and dZ of the KKT system."""
+        if "kkt_rate" not in self._cache:
+            self._cache["kkt_rate"] = _frozen(
+                _kkt_matrix(self.dQ, self.dJ), np.concatenate([-self.dp, self.db])
+            )
+        return self._cache["kkt_rate"]
+
+    def exact(self) -> tuple[np.ndarray, np.ndarray]:
+        """The exact solution (x, lam) by a dense KKT solve.
+
+        Raises
+        ------
+        SingularStepError
+            If J has numerically deficient row rank or A is singular.
+        """
+        if "exact" not in self._cache:
+            singular = np.linalg.svd(self.J, compute_uv=False)
+            if singular[-1] <= RANK_TOLERANCE * max(singular[0], 1.0):
+                raise SingularStepError(
+                    f"t={self.t:.6g} s: J is rank deficient (singular values {singular}); "
+                    "the constraint rows are dependent, e.g. the arm is at a singular pose"
+                )
+            a, z = self.kkt()
+            try:
+                y = np.linalg.solve(a, z)
+            except np.linalg.LinAlgError:
+                raise SingularStepError(
+                    f"t={self.t:.6g} s: the KKT matrix is singular (Q is not positive "
+                    "definite on the null space of J)"
+                ) from None
+            self._cache["exact"] = _frozen(y[: self.n], y[self.n :])
+        return self._cache["exact"]
+
+    def residuals(self, x: np.ndarray, lam: np.ndarray) -> tuple[float, float]:
+        """Primal ||J x - b|| and dual ||Q x + p + J' lam|| residuals (2-norms)."""
+        primal = float(np.linalg.norm(self.J @ x - self.b))
+        dual = float(np.linalg.norm(self.Q @ x + self.p + self.J.T @ lam))
+        return primal, dual
+
+    def kkt_residual(self, x: np.ndarray, lam: np.ndarray) -> float:
+        """||A Y - Z|| with Y = [x; lam] (the paper's residual error)."""
+        a, z = self.kkt()
+        return float(np.linalg.norm(a @ np.concatenate([x, lam]) - z))
+
+
+def _kkt_matrix(q: np.ndarray, j: np.ndarray) -> np.ndarray:
+    n, m = q.shape[0], j.shape[0]
+    a = np.zeros((n + m, n + m))
+    a[:n, :n] = q
+    a[:n, n:] = j.T
+    a[n:, :n] = j
+    return a
+
+
+def _frozen(*arrays: np.ndarray) -> tuple[np.ndarray, ...]:
+    for array in arrays:
+        array.setflags(write=False)
+    return arrays

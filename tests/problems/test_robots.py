@@ -1,0 +1,142 @@
+"""Robots: forward kinematics against the paper and the authors' data, derivatives
+against finite differences at seeded random states."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.io
+
+from problems import robots
+from problems.errors import ConfigError
+from tests.conftest import ALL_ROBOTS, DATA, central_difference, random_state
+
+
+@pytest.mark.parametrize(
+    ("name", "expected"),
+    [
+        ("jaco2", (0.24463422, -0.37022300, -0.00804468)),
+        ("jaco2-exp2", (0.21677171, -0.37448979, -0.02211444)),
+    ],
+)
+def test_start_position_matches_reference(name, expected):
+    robot = robots.load(name)
+    np.testing.assert_allclose(robot.position(robot.q0), expected, atol=6e-9)
+
+
+def test_paper_start_poses():
+    assert robots.load("jaco2").q0 == pytest.approx([1.675, 2.843, -3.216, 4.187, -1.710, -2.650])
+    assert robots.load("jaco2-exp2").q0 == pytest.approx(
+        [1.670, 2.845, -3.218, 4.182, -1.715, -2.655]
+    )
+
+
+@pytest.mark.parametrize(("name", "experiment"), [("jaco2", 1), ("jaco2-exp2", 2)])
+def test_forward_kinematics_matches_authors_samples(name, experiment):
+    data = scipy.io.loadmat(DATA / f"exp{experiment}_mvn_SRDdata1.mat")
+    robot = robots.load(name)
+    measured = np.array([robot.position(q) for q in data["qAll"]])
+    expected = np.hstack([data["posx"], data["posy"], data["posz"]])
+    assert len(measured) > 400
+    np.testing.assert_allclose(measured, expected, rtol=0, atol=1e-9)
+
+
+def test_experiment_tables_differ():
+    # The two DH tables give different positions for the same angles.
+    q = robots.load("jaco2").q0
+    gap = robots.load("jaco2").position(q) - robots.load("jaco2-exp2").position(q)
+    assert np.linalg.norm(gap) > 1e-3
+
+
+def test_unknown_robot_lists_valid_names():
+    with pytest.raises(ConfigError, match=r"valid names: .*jaco2.*jaco2-exp2"):
+        robots.load("jaco3")
+
+
+def test_jaco2_is_a_real_pinocchio_model():
+    robot = robots.load("jaco2")
+    assert robot.n == 6 and robot.model.nq == 6
+    masses = [inertia.mass for inertia in robot.model.inertias[1:]]
+    assert sum(masses) == pytest.approx(0.7477 + 0.99 + 0.6763 + 3 * 0.1785 + 0.727)
+    assert robot.model.existFrame("pen_tip")
+
+
+@pytest.mark.parametrize("name", ALL_ROBOTS)
+def test_jacobian_against_finite_differences(name, rng):
+    robot = robots.load(name)
+    for _ in range(3):
+        q, _, _ = random_state(robot, rng)
+        numeric = np.column_stack(
+            [
+                central_difference(lambda s, i=i: robot.position(q + s * np.eye(robot.n)[i]), 0.0)
+                for i in range(robot.n)
+            ]
+        )
+        np.testing.assert_allclose(robot.jacobian(q), numeric, atol=1e-8)
+
+
+@pytest.mark.parametrize("name", ALL_ROBOTS)
+def test_jacobian_rate_against_finite_differences(name, rng):
+    robot = robots.load(name)
+    for _ in range(3):
+        q, dq, _ = random_state(robot, rng)
+        numeric = central_difference(lambda s: robot.jacobian(q + s * dq), 0.0)
+        np.testing.assert_allclose(robot.jacobian_rate(q, dq), numeric, atol=1e-7)
+
+
+@pytest.mark.parametrize("name", ALL_ROBOTS)
+def test_point_kinematics_is_consistent(name, rng):
+    robot = robots.load(name)
+    q, dq, _ = random_state(robot, rng)
+    position, jac, jac_rate = robot.point_kinematics(q, dq)
+    np.testing.assert_allclose(position, robot.position(q), atol=1e-14)
+    np.testing.assert_allclose(jac, robot.jacobian(q), atol=1e-14)
+    np.testing.assert_allclose(jac_rate, robot.jacobian_rate(q, dq), atol=1e-14)
+
+
+@pytest.mark.parametrize("name", ALL_ROBOTS)
+def test_mass_matrix_and_its_rate(name, rng):
+    robot = robots.load(name)
+    for _ in range(3):
+        q, dq, _ = random_state(robot, rng)
+        mass = robot.mass(q)
+        np.testing.assert_allclose(mass, mass.T, atol=0)
+        assert np.linalg.eigvalsh(mass).min() > 0
+        numeric = central_difference(lambda s: robot.mass(q + s * dq), 0.0)
+        np.testing.assert_allclose(robot.mass_rate(q, dq), numeric, atol=1e-7)
+
+
+@pytest.mark.parametrize("name", ALL_ROBOTS)
+def test_nonlinear_terms_and_rate(name, rng):
+    robot = robots.load(name)
+    for _ in range(3):
+        q, dq, ddq = random_state(robot, rng)
+        np.testing.assert_allclose(robot.nonlinear(q, 0 * dq), robot.gravity(q), atol=1e-12)
+        # Inverse dynamics: M ddq + h is the torque of the Newton-Euler recursion.
+        import pinocchio as pin
+
+        tau = pin.rnea(robot.model, robot.data, q, dq, ddq)
+        np.testing.assert_allclose(robot.mass(q) @ ddq + robot.nonlinear(q, dq), tau, atol=1e-10)
+        numeric = central_difference(
+            lambda s: robot.nonlinear(q + s * dq + s**2 / 2 * ddq, dq + s * ddq), 0.0
+        )
+        np.testing.assert_allclose(robot.nonlinear_rate(q, dq, ddq), numeric, atol=1e-6)
+
+
+def test_gravity_is_not_trivial():
+    robot = robots.load("jaco2")
+    assert np.linalg.norm(robot.gravity(robot.q0)) > 0.5  # [N m]
+
+
+def test_wrong_joint_vector_is_rejected():
+    robot = robots.load("jaco2")
+    with pytest.raises(ValueError, match=r"shape \(6,\)"):
+        robot.position(np.zeros(5))
+
+
+@pytest.mark.parametrize("name", sorted(set(ALL_ROBOTS) - set(["jaco2", "jaco2-exp2"])))
+def test_example_robot_data_arms(name):
+    robot = robots.load(name)
+    assert robot.n in (6, 7)
+    singular = np.linalg.svd(robot.jacobian(robot.q0), compute_uv=False)
+    assert singular.min() > 0.05  # the start pose is well away from singularities
