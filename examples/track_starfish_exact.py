@@ -25,6 +25,7 @@ for k in range(8000):
     q, dq = scheme.advance(q, dq, x, h)
     worst = max(worst, float(np.linalg.norm(robot.position(q) - path((k + 1) * h)[0])))
 
-print(f"robot {robot.name}: n = {robot.n}, start F(theta0) = {np.round(robot.position(robot.q0), 6)} m")
+start = np.round(robot.position(robot.q0), 6)
+print(f"robot {robot.name}: n = {robot.n}, start F(theta0) = {start} m")
 print(f"max position error over 8 s with the exact solution: {worst:.3e} m")
 print(f"final joint drift ||theta - theta0||: {np.linalg.norm(q - robot.q0):.3e} rad")
