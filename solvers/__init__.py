@@ -1,5 +1,190 @@
 """solvers: one interface for neural-dynamics and conventional QP solvers.
 
-Not implemented yet: the solver registry, Z-RNN, IE-RNN, the exact KKT solver and the QP
-backends arrive with issue 3. Nothing here solves anything today.
+>>> import solvers
+>>> solvers.available()          # what can run on this machine
+>>> solver = solvers.load("ie-rnn", nu1=500.0, nu2=2500.0)
+>>> solver.reset(step0)
+>>> result = solver.solve(step, h=1e-3)
+
+Every solver implements :class:`solvers.base.Solver`; the registry below is filled by
+trying each backend's import, so a missing package only removes its entries.
 """
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from problems.errors import ConfigError
+from solvers.base import KINDS, STATUSES, Result, Solver, package_version
+from solvers.exact import ExactKKT
+from solvers.neural import IERNN, ZRNN, VaryingParameterIERNN
+
+__all__ = [
+    "KINDS",
+    "STATUSES",
+    "Result",
+    "Solver",
+    "SolverInfo",
+    "available",
+    "info",
+    "load",
+    "names",
+]
+
+
+@dataclass(frozen=True)
+class SolverInfo:
+    """A registry row.
+
+    Attributes
+    ----------
+    name
+        Registry name.
+    kind
+        "neural", "conventional-cold" or "conventional-warm".
+    distribution
+        The pip distribution that does the work.
+    extra
+        The ndqp-bench extra that installs it ("" for the core install).
+    description
+        One line.
+    missing
+        Why the solver cannot run here ("" when it can).
+    """
+
+    name: str
+    kind: str
+    distribution: str
+    extra: str
+    description: str
+    missing: str = ""
+
+    @property
+    def available(self) -> bool:
+        return not self.missing
+
+    @property
+    def version(self) -> str:
+        return package_version(self.distribution) if self.available else ""
+
+
+_FACTORIES: dict[str, Callable[..., Solver]] = {}
+_INFO: dict[str, SolverInfo] = {}
+
+
+def _register(info: SolverInfo, factory: Callable[..., Solver] | None) -> None:
+    _INFO[info.name] = info
+    if factory is not None:
+        _FACTORIES[info.name] = factory
+
+
+for _cls, _text in (
+    (ZRNN, "zeroing RNN: dE/dt = -nu1 Phi(E)"),
+    (IERNN, "integration-enhanced RNN: dE/dt = -nu1 Phi(E) - nu2 int E (the paper's)"),
+    (VaryingParameterIERNN, "IE-RNN with power-type varying gain nu1 (t^q + q) (beyond the paper)"),
+):
+    _register(SolverInfo(_cls.name, "neural", "ndqp-bench", "", _text), _cls)
+_register(
+    SolverInfo("exact", "conventional-cold", "numpy", "", "dense KKT solve (numpy.linalg.solve)"),
+    ExactKKT,
+)
+
+_WARM = (
+    ("osqp", "solvers.osqp_warm", "OSQPWarm", "osqp", "OSQP, set up once, updated, warm started"),
+    (
+        "proxqp",
+        "solvers.proxqp_warm",
+        "ProxQPWarm",
+        "proxsuite",
+        "ProxQP dense, updated, warm started",
+    ),
+    (
+        "clarabel",
+        "solvers.clarabel_warm",
+        "ClarabelWarm",
+        "clarabel",
+        "Clarabel, built once, data updated",
+    ),
+)
+for _name, _module, _class, _dist, _text in _WARM:
+    try:
+        _factory = getattr(__import__(_module, fromlist=[_class]), _class)
+        _missing = ""
+    except ImportError as _exc:
+        _factory, _missing = None, f"import failed: {_exc}"
+    _register(SolverInfo(_name, "conventional-warm", _dist, "", _text, _missing), _factory)
+
+try:
+    import qpsolvers as _qpsolvers
+
+    from solvers.qpsolvers_cold import BACKENDS as _BACKENDS
+    from solvers.qpsolvers_cold import QpsolversCold as _QpsolversCold
+except ImportError as _exc:  # qpsolvers is a core dependency; say so if it is broken
+    _qpsolvers, _BACKENDS, _qp_missing = None, {}, f"qpsolvers import failed: {_exc}"
+
+_CORE_BACKENDS = ("osqp", "proxqp", "clarabel")
+for _backend, _dist in _BACKENDS.items():
+    _ok = _backend in _qpsolvers.available_solvers
+    _register(
+        SolverInfo(
+            f"qpsolvers:{_backend}",
+            "conventional-cold",
+            _dist,
+            "" if _backend in _CORE_BACKENDS else "qp",
+            f"{_backend} through qpsolvers.solve_problem, cold each step",
+            "" if _ok else f"qpsolvers finds no {_backend} backend",
+        ),
+        (lambda backend=_backend, **params: _QpsolversCold(backend=backend, **params))
+        if _ok
+        else None,
+    )
+
+
+def names() -> list[str]:
+    """Every registered solver name, installed or not."""
+    return sorted(_INFO)
+
+
+def available() -> list[str]:
+    """Names of the solvers that can run on this machine."""
+    return sorted(name for name, row in _INFO.items() if row.available)
+
+
+def info(name: str | None = None) -> list[SolverInfo]:
+    """Registry rows (all, or the one for ``name``)."""
+    if name is None:
+        return [_INFO[key] for key in names()]
+    return [_row(name)]
+
+
+def _row(name: str) -> SolverInfo:
+    if name not in _INFO:
+        raise ConfigError(f"unknown solver {name!r}; valid names: {', '.join(names())}")
+    return _INFO[name]
+
+
+def load(name: str, **params: Any) -> Solver:
+    """A new solver by name with its parameters.
+
+    Raises
+    ------
+    ConfigError
+        For an unknown name (the error lists the valid ones), a solver that is not
+        installed (the error names the pip extra), or a bad parameter.
+    """
+    row = _row(name)
+    if not row.available:
+        extra = (
+            f"pip install 'ndqp-bench[{row.extra}]'"
+            if row.extra
+            else f"pip install {row.distribution}"
+        )
+        raise ConfigError(
+            f"solver {name!r} is not installed here ({row.missing}); install it with: {extra}"
+        )
+    try:
+        return _FACTORIES[name](**params)
+    except TypeError as exc:
+        raise ConfigError(f"solver {name!r}: {exc}") from None

@@ -1,0 +1,29 @@
+"""The exact solver: a dense KKT solve, the reference of every accuracy figure."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from problems.step import QPStep
+from solvers.base import Result, Solver, package_version
+
+
+class ExactKKT(Solver):
+    """Solves A Y = Z with LAPACK (numpy.linalg.solve); stateless, ignores h."""
+
+    name = "exact"
+    kind = "conventional-cold"
+
+    @property
+    def version(self) -> str:
+        return package_version("numpy")
+
+    def prepare(self, step: QPStep) -> Any:
+        return step.kkt()
+
+    def _solve(self, step: QPStep, h: float, prepared: Any) -> Result:
+        a, z = prepared
+        y = np.linalg.solve(a, z)
+        return Result(y[: step.n], y[step.n :], "ok")

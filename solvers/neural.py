@@ -1,0 +1,240 @@
+"""Neural-dynamics solvers: Z-RNN, IE-RNN and a varying-parameter IE-RNN.
+
+With the KKT system A Y = Z of a step and its error E = A Y - Z (REFERENCE.md section 4):
+
+    Z-RNN:   dE/dt = -nu1 Phi(E)
+    IE-RNN:  dE/dt = -nu1 Phi(E) - nu2 integral_0^t E
+
+so that A dY = -nu1 Phi(A Y - Z) + dZ - dA Y [- nu2 integral E], the integral being a
+state of the solver that starts at 0. The step's rates dA, dZ enter directly, which is
+how rate-channel noise reaches these solvers exactly as in the paper's perturbed model.
+
+Discrete time. At control step k the solver returns its current state Y_k (the
+network's output at t_k, which the robot applies during the period) and then advances
+its state over the period h with the step's data (A, Z, dA, dZ) held: explicit Euler by
+default (``substeps`` splits h), or classical RK4. Explicit Euler is stable only while
+(h / substeps) nu1 phi'(0) < 2; a result says so in its message when that is exceeded.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from problems.errors import ConfigError
+from problems.step import QPStep
+from solvers.activations import Activation
+from solvers.base import Result, Solver, package_version
+
+INTEGRATORS = ("euler", "rk4")
+
+
+@dataclass
+class ZRNN(Solver):
+    """Zeroing recurrent neural network (Z-RNN).
+
+    Parameters
+    ----------
+    nu1
+        Convergence gain [1/s] (paper: 500).
+    activation, xi, p
+        Activation function Phi and its parameters (authors' code: power-sigmoid with
+        xi = p = 1; the literature's default is xi = 4, p = 3).
+    integrator
+        "euler" (default) or "rk4".
+    substeps
+        Integration steps per control period.
+    divergence_bound
+        ||E|| above which the state is declared diverged.
+    """
+
+    name = "z-rnn"
+    kind = "neural"
+
+    nu1: float = 500.0
+    activation: str = "power-sigmoid"
+    xi: float = 1.0
+    p: int = 1
+    integrator: str = "euler"
+    substeps: int = 1
+    divergence_bound: float = 1e6
+    _phi: Activation = field(init=False, repr=False)
+    _y: np.ndarray | None = field(default=None, init=False, repr=False)
+    _integral: np.ndarray | None = field(default=None, init=False, repr=False)
+    _halted: str = field(default="", init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        self._phi = Activation(self.activation, float(self.xi), self.p)
+        for gain in self._gain_names():
+            value = getattr(self, gain)
+            if not (isinstance(value, int | float) and np.isfinite(value) and value > 0):
+                raise ConfigError(
+                    f"solver {self.name!r}: {gain} must be a number > 0, got {value!r}"
+                )
+        if self.integrator not in INTEGRATORS:
+            raise ConfigError(
+                f"solver {self.name!r}: unknown integrator {self.integrator!r}; "
+                f"valid integrators: {', '.join(INTEGRATORS)}"
+            )
+        if (
+            isinstance(self.substeps, bool)
+            or not isinstance(self.substeps, int)
+            or self.substeps < 1
+        ):
+            raise ConfigError(
+                f"solver {self.name!r}: substeps must be an integer >= 1, got {self.substeps!r}"
+            )
+        if not self.divergence_bound > 0:
+            raise ConfigError(f"solver {self.name!r}: divergence_bound must be > 0")
+
+    def _gain_names(self) -> tuple[str, ...]:
+        return ("nu1",)
+
+    @property
+    def version(self) -> str:
+        return package_version("ndqp-bench")
+
+    def params(self) -> dict[str, Any]:
+        names = (*self._gain_names(), "activation", "xi", "p", "integrator", "substeps")
+        return {name: getattr(self, name) for name in names}
+
+    def gain(self, t: float) -> float:
+        """nu1 at time t [1/s]."""
+        return self.nu1
+
+    def reset(self, step0: QPStep, y0: Any = None) -> None:
+        """Start a task: Y(0) = 0 (the authors' choice), the exact solution of step0
+        (``y0="exact"``) or a given vector; the integral of E starts at 0."""
+        super().reset(step0)
+        size = step0.n + step0.m
+        if y0 is None:
+            y = np.zeros(size)
+        elif isinstance(y0, str):
+            if y0 != "exact":
+                raise ConfigError(f"solver {self.name!r}: y0 must be None, 'exact' or a vector")
+            y = np.concatenate(step0.exact())
+        else:
+            y = np.array(y0, dtype=float).reshape(-1)
+            if y.shape != (size,) or not np.all(np.isfinite(y)):
+                raise ConfigError(f"solver {self.name!r}: y0 must be {size} finite numbers")
+        self._y = y
+        self._integral = np.zeros(size)
+        self._halted = ""
+
+    def _rhs(self, a, z, da, dz, y, integral, t):
+        """(dY/dt, E) of the network with the data held."""
+        error = a @ y - z
+        drive = -self.gain(t) * self._phi(error) + dz - da @ y
+        if self._uses_integral():
+            drive -= self._integral_gain() * integral
+        return np.linalg.solve(a, drive), error
+
+    def _uses_integral(self) -> bool:
+        return False
+
+    def _integral_gain(self) -> float:
+        return 0.0
+
+    def _solve(self, step: QPStep, h: float, prepared: Any) -> Result:
+        if self._y is None:
+            return Result.failure(step, f"{self.name}: reset() was not called before solve()")
+        if self._halted:
+            return Result.failure(step, self._halted, status="diverged")
+        a, z = step.kkt()
+        da, dz = step.kkt_rate()
+        y, integral = self._y, self._integral
+        n = step.n
+        output = y
+        error_norm = float(np.linalg.norm(a @ y - z))
+        dt = h / self.substeps
+        for i in range(self.substeps):
+            t = step.t + i * dt
+            if self.integrator == "euler":
+                dy, error = self._rhs(a, z, da, dz, y, integral, t)
+                y, integral = y + dt * dy, integral + dt * error
+            else:
+                k1, e1 = self._rhs(a, z, da, dz, y, integral, t)
+                k2, e2 = self._rhs(
+                    a, z, da, dz, y + dt / 2 * k1, integral + dt / 2 * e1, t + dt / 2
+                )
+                k3, e3 = self._rhs(
+                    a, z, da, dz, y + dt / 2 * k2, integral + dt / 2 * e2, t + dt / 2
+                )
+                k4, e4 = self._rhs(a, z, da, dz, y + dt * k3, integral + dt * e3, t + dt)
+                y = y + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+                integral = integral + dt / 6 * (e1 + 2 * e2 + 2 * e3 + e4)
+        self._y, self._integral = y, integral
+
+        message = self._stability_warning(step.t, dt)
+        if not (np.isfinite(error_norm) and error_norm <= self.divergence_bound):
+            self._halted = (
+                f"{self.name} diverged at t={step.t:.6g} s: ||E|| = {error_norm:.3g} "
+                f"> {self.divergence_bound:g}" + (f"; {message}" if message else "")
+            )
+            return Result.failure(step, self._halted, status="diverged")
+        if not (np.all(np.isfinite(y)) and np.all(np.isfinite(integral))):
+            # The output is still valid; the next step reports the divergence.
+            self._halted = f"{self.name} diverged at t={step.t + h:.6g} s: non-finite state"
+        return Result(output[:n], output[n:], "ok", iterations=self.substeps, message=message)
+
+    def _stability_warning(self, t: float, dt: float) -> str:
+        if self.integrator != "euler":
+            return ""
+        product = dt * self.gain(t) * self._phi.slope0
+        if product < 2:
+            return ""
+        return (
+            f"explicit Euler unstable: h nu1 phi'(0) = {product:.3g} >= 2 "
+            "(use a shorter period, more substeps or rk4)"
+        )
+
+
+@dataclass
+class IERNN(ZRNN):
+    """Integration-enhanced recurrent neural network (IE-RNN), the paper's proposal.
+
+    Parameters
+    ----------
+    nu2
+        Gain of the integral of E [1/s^2] (paper: 2500); other parameters as ZRNN.
+    """
+
+    name = "ie-rnn"
+    nu2: float = 2500.0
+
+    def _gain_names(self) -> tuple[str, ...]:
+        return ("nu1", "nu2")
+
+    def _uses_integral(self) -> bool:
+        return True
+
+    def _integral_gain(self) -> float:
+        return self.nu2
+
+
+@dataclass
+class VaryingParameterIERNN(IERNN):
+    """IE-RNN with a power-type varying gain nu1(t) = nu1 (t^q + q), going past the paper.
+
+    The paper names varying-parameter networks as future work. The gain has the
+    power-type form t^q + q of the varying-parameter convergent-differential neural
+    network of Z. Zhang et al., "A new varying-parameter convergent-differential
+    neural-network for solving time-varying convex QP problem constrained by
+    linear-equality", IEEE Trans. Automatic Control 63(12), 2018; the constant factor
+    nu1 is ours. The gain grows with t, so the error's decay accelerates as the task goes
+    on; nu2 stays constant. Defaults nu1 = 100, q = 1, nu2 = 2500 make the error
+    dynamics critically damped at t = 0 (nu1(0)^2 = 4 nu2) and keep explicit Euler at
+    1 ms stable over an 8 s task (h nu1(8) phi'(0) = 0.97).
+    """
+
+    name = "vp-ie-rnn"
+    nu1: float = 100.0
+    q: float = 1.0
+
+    def _gain_names(self) -> tuple[str, ...]:
+        return ("nu1", "nu2", "q")
+
+    def gain(self, t: float) -> float:
+        return self.nu1 * (max(t, 0.0) ** self.q + self.q)

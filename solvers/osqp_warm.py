@@ -1,0 +1,94 @@
+"""OSQP run persistently: set up once, then values updated and warm started each step."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import osqp
+
+from problems.errors import ConfigError
+from problems.step import QPStep
+from solvers.base import Result, Solver, package_version
+from solvers.profiles import PROFILES, settings
+from solvers.sparsity import DensePattern
+
+_ACCEPTED = (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
+
+
+@dataclass
+class OSQPWarm(Solver):
+    """OSQP through its own API, as a robotics user runs it at 1 kHz.
+
+    ``reset`` sets the problem up with the first step's matrices; each ``solve``
+    updates q, l = u = b and the values of P (upper triangle) and A = J, and warm starts
+    from the previous primal-dual solution (OSQP's ``warm_starting``). Arrays handed to
+    OSQP are copies: OSQP 1.x may write into its inputs.
+
+    Parameters
+    ----------
+    profile
+        Accuracy profile, see :mod:`solvers.profiles`.
+    options
+        Further OSQP settings.
+    """
+
+    name = "osqp"
+    kind = "conventional-warm"
+
+    profile: str = "default"
+    options: dict | None = None
+
+    def __post_init__(self) -> None:
+        if self.profile not in PROFILES:
+            raise ConfigError(
+                f"unknown accuracy profile {self.profile!r}; valid profiles: {', '.join(PROFILES)}"
+            )
+        self._settings = settings("osqp", self.profile) | dict(self.options or {})
+        self._solver = None
+
+    @property
+    def version(self) -> str:
+        return package_version("osqp")
+
+    def params(self) -> dict[str, Any]:
+        return {"profile": self.profile, **self._settings}
+
+    def reset(self, step0: QPStep, y0: Any = None) -> None:
+        super().reset(step0)
+        self._cost = DensePattern(step0.n, step0.n, upper=True)
+        self._constraint = DensePattern(step0.m, step0.n)
+        b = np.array(step0.b)
+        self._solver = osqp.OSQP()
+        self._solver.setup(
+            self._cost.matrix(step0.Q), np.array(step0.p), self._constraint.matrix(step0.J),
+            b, b.copy(), verbose=False, warm_starting=True, **self._settings,
+        )  # fmt: skip
+        self._first = True
+
+    def prepare(self, step: QPStep) -> Any:
+        b = np.array(step.b)
+        return (
+            self._cost.values(step.Q),
+            np.array(step.p),
+            self._constraint.values(step.J),
+            b,
+            b.copy(),
+        )
+
+    def _solve(self, step: QPStep, h: float, prepared: Any) -> Result:
+        if self._solver is None:
+            return Result.failure(step, "osqp: reset() was not called before solve()")
+        px, q, ax, l, u = prepared
+        self._solver.update(q=q, l=l, u=u, Px=px, Ax=ax)
+        result = self._solver.solve(raise_error=False)
+        info = result.info
+        if info.status_val not in _ACCEPTED:
+            return Result.failure(step, f"osqp: {info.status}")
+        inaccurate = info.status_val != osqp.SolverStatus.OSQP_SOLVED
+        return Result(
+            np.array(result.x), np.array(result.y), "ok", iterations=int(info.iter),
+            setup_s=float(info.update_time), solve_s=float(info.solve_time),
+            message=f"osqp: {info.status}" if inaccurate else "",
+        )  # fmt: skip

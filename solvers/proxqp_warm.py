@@ -1,0 +1,89 @@
+"""ProxQP (dense backend) run persistently: one QP object, updated and warm started."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from proxsuite import proxqp
+
+from problems.errors import ConfigError
+from problems.step import QPStep
+from solvers.base import Result, Solver, package_version
+from solvers.profiles import PROFILES, settings
+
+
+@dataclass
+class ProxQPWarm(Solver):
+    """ProxQP's dense QP object, initialised on the first step, then updated each step
+    and warm started from the previous result (WARM_START_WITH_PREVIOUS_RESULT).
+
+    Parameters
+    ----------
+    profile
+        Accuracy profile, see :mod:`solvers.profiles`.
+    options
+        Further ProxQP settings (attributes of ``qp.settings``).
+    """
+
+    name = "proxqp"
+    kind = "conventional-warm"
+
+    profile: str = "default"
+    options: dict | None = None
+
+    def __post_init__(self) -> None:
+        if self.profile not in PROFILES:
+            raise ConfigError(
+                f"unknown accuracy profile {self.profile!r}; valid profiles: {', '.join(PROFILES)}"
+            )
+        self._settings = settings("proxqp", self.profile) | dict(self.options or {})
+        self._qp = None
+
+    @property
+    def version(self) -> str:
+        return package_version("proxsuite")
+
+    def params(self) -> dict[str, Any]:
+        return {"profile": self.profile, **self._settings}
+
+    def reset(self, step0: QPStep, y0: Any = None) -> None:
+        super().reset(step0)
+        qp = proxqp.dense.QP(step0.n, step0.m, 0)
+        for key, value in self._settings.items():
+            if not hasattr(qp.settings, key):
+                raise ConfigError(f"proxqp has no setting {key!r}")
+            setattr(qp.settings, key, value)
+        qp.settings.verbose = False
+        qp.settings.compute_timings = True
+        qp.settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+        qp.init(
+            np.array(step0.Q),
+            np.array(step0.p),
+            np.array(step0.J),
+            np.array(step0.b),
+            None,
+            None,
+            None,
+        )
+        self._qp = qp
+
+    def prepare(self, step: QPStep) -> Any:
+        return np.array(step.Q), np.array(step.p), np.array(step.J), np.array(step.b)
+
+    def _solve(self, step: QPStep, h: float, prepared: Any) -> Result:
+        if self._qp is None:
+            return Result.failure(step, "proxqp: reset() was not called before solve()")
+        cost, linear, constraint, rhs = prepared
+        self._qp.update(cost, linear, constraint, rhs, None, None, None)
+        self._qp.solve()
+        results = self._qp.results
+        info = results.info
+        if info.status != proxqp.QPSolverOutput.PROXQP_SOLVED:
+            return Result.failure(step, f"proxqp: {info.status}")
+        # ProxQP reports times in microseconds.
+        return Result(
+            np.array(results.x), np.array(results.y), "ok", iterations=int(info.iter),
+            setup_s=info.setup_time * 1e-6, solve_s=info.solve_time * 1e-6,
+        )  # fmt: skip
