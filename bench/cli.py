@@ -6,6 +6,7 @@ import sys
 
 import click
 
+import solvers
 from bench import __version__
 from problems import noise, paths, robots, schemes, synthetic
 from problems.errors import ConfigError
@@ -25,11 +26,30 @@ def cli() -> None:
     """ndqp-bench: neural-dynamics against conventional QP solvers on robot control QPs."""
 
 
+def _list_solvers() -> None:
+    rows = solvers.info()
+    width = max(len(row.name) for row in rows)
+    click.echo("solvers:")
+    for row in rows:
+        if row.available:
+            state = row.version
+        else:
+            state = (
+                f"not installed: pip install 'ndqp-bench[{row.extra}]'"
+                if row.extra
+                else row.missing
+            )
+        click.echo(f"  {row.name:<{width}}  {row.kind:<17}  {state:<10}  {row.description}")
+
+
 @cli.command("list")
-@click.argument("what", required=False, type=click.Choice(sorted(_LISTS)))
+@click.argument("what", required=False, type=click.Choice(sorted([*_LISTS, "solvers"])))
 def list_command(what: str | None) -> None:
     """List what can be benchmarked (default: everything)."""
-    for key in [what] if what else sorted(_LISTS):
+    for key in [what] if what else sorted([*_LISTS, "solvers"]):
+        if key == "solvers":
+            _list_solvers()
+            continue
         registry, _ = _LISTS[key]
         click.echo(f"{key}:")
         width = max(len(name) for name in registry.names())

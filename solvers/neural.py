@@ -11,8 +11,20 @@ how rate-channel noise reaches these solvers exactly as in the paper's perturbed
 
 Discrete time. At control step k the solver returns its current state Y_k (the
 network's output at t_k, which the robot applies during the period) and then advances
-its state over the period h with the step's data (A, Z, dA, dZ) held: explicit Euler by
-default (``substeps`` splits h), or classical RK4. Explicit Euler is stable only while
+its state over the period h with step k's data only: explicit Euler by default
+(``substeps`` splits h), or classical RK4. Within the period the data are held in one
+of two ways (``hold``):
+
+* ``"first-order"`` (default): A(t_k + s) = A_k + s dA_k, Z(t_k + s) = Z_k + s dZ_k,
+  the extrapolation a digital implementation can make from one sample and its rates.
+  It keeps substeps and RK4 consistent with the continuous model (their error shrinks
+  with the step); noise in dZ then also enters Z(t_k + s), by s DeltaN.
+* ``"zero-order"``: A, Z, dA, dZ constant over the period. The error term then pulls
+  Y back towards the solution at t_k while the rates move it on, a lag of about
+  h ||dY/dt|| / 2 whatever the integrator.
+
+With one Euler substep the two are identical (only s = 0 is used) and reproduce the
+paper's perturbed model exactly. Explicit Euler is stable only while
 (h / substeps) nu1 phi'(0) < 2; a result says so in its message when that is exceeded.
 """
 
@@ -29,6 +41,7 @@ from solvers.activations import Activation
 from solvers.base import Result, Solver, package_version
 
 INTEGRATORS = ("euler", "rk4")
+HOLDS = ("first-order", "zero-order")
 
 
 @dataclass
@@ -46,6 +59,8 @@ class ZRNN(Solver):
         "euler" (default) or "rk4".
     substeps
         Integration steps per control period.
+    hold
+        How the step's data are extended over the period: "first-order" or "zero-order".
     divergence_bound
         ||E|| above which the state is declared diverged.
     """
@@ -59,6 +74,7 @@ class ZRNN(Solver):
     p: int = 1
     integrator: str = "euler"
     substeps: int = 1
+    hold: str = "first-order"
     divergence_bound: float = 1e6
     _phi: Activation = field(init=False, repr=False)
     _y: np.ndarray | None = field(default=None, init=False, repr=False)
@@ -86,6 +102,10 @@ class ZRNN(Solver):
             raise ConfigError(
                 f"solver {self.name!r}: substeps must be an integer >= 1, got {self.substeps!r}"
             )
+        if self.hold not in HOLDS:
+            raise ConfigError(
+                f"solver {self.name!r}: unknown hold {self.hold!r}; valid holds: {', '.join(HOLDS)}"
+            )
         if not self.divergence_bound > 0:
             raise ConfigError(f"solver {self.name!r}: divergence_bound must be > 0")
 
@@ -97,7 +117,7 @@ class ZRNN(Solver):
         return package_version("ndqp-bench")
 
     def params(self) -> dict[str, Any]:
-        names = (*self._gain_names(), "activation", "xi", "p", "integrator", "substeps")
+        names = (*self._gain_names(), "activation", "xi", "p", "integrator", "substeps", "hold")
         return {name: getattr(self, name) for name in names}
 
     def gain(self, t: float) -> float:
@@ -123,10 +143,13 @@ class ZRNN(Solver):
         self._integral = np.zeros(size)
         self._halted = ""
 
-    def _rhs(self, a, z, da, dz, y, integral, t):
-        """(dY/dt, E) of the network with the data held."""
+    def _rhs(self, data, y, integral, t, s):
+        """(dY/dt, E) at offset s [s] into the period that starts at t."""
+        a, z, da, dz = data
+        if s and self.hold == "first-order":
+            a, z = a + s * da, z + s * dz
         error = a @ y - z
-        drive = -self.gain(t) * self._phi(error) + dz - da @ y
+        drive = -self.gain(t + s) * self._phi(error) + dz - da @ y
         if self._uses_integral():
             drive -= self._integral_gain() * integral
         return np.linalg.solve(a, drive), error
@@ -143,26 +166,23 @@ class ZRNN(Solver):
         if self._halted:
             return Result.failure(step, self._halted, status="diverged")
         a, z = step.kkt()
-        da, dz = step.kkt_rate()
+        data = (a, z, *step.kkt_rate())
         y, integral = self._y, self._integral
         n = step.n
         output = y
         error_norm = float(np.linalg.norm(a @ y - z))
         dt = h / self.substeps
+        t = step.t
         for i in range(self.substeps):
-            t = step.t + i * dt
+            s = i * dt
             if self.integrator == "euler":
-                dy, error = self._rhs(a, z, da, dz, y, integral, t)
+                dy, error = self._rhs(data, y, integral, t, s)
                 y, integral = y + dt * dy, integral + dt * error
             else:
-                k1, e1 = self._rhs(a, z, da, dz, y, integral, t)
-                k2, e2 = self._rhs(
-                    a, z, da, dz, y + dt / 2 * k1, integral + dt / 2 * e1, t + dt / 2
-                )
-                k3, e3 = self._rhs(
-                    a, z, da, dz, y + dt / 2 * k2, integral + dt / 2 * e2, t + dt / 2
-                )
-                k4, e4 = self._rhs(a, z, da, dz, y + dt * k3, integral + dt * e3, t + dt)
+                k1, e1 = self._rhs(data, y, integral, t, s)
+                k2, e2 = self._rhs(data, y + dt / 2 * k1, integral + dt / 2 * e1, t, s + dt / 2)
+                k3, e3 = self._rhs(data, y + dt / 2 * k2, integral + dt / 2 * e2, t, s + dt / 2)
+                k4, e4 = self._rhs(data, y + dt * k3, integral + dt * e3, t, s + dt)
                 y = y + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
                 integral = integral + dt / 6 * (e1 + 2 * e2 + 2 * e3 + e4)
         self._y, self._integral = y, integral

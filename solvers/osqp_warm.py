@@ -63,7 +63,7 @@ class OSQPWarm(Solver):
         self._solver = osqp.OSQP()
         self._solver.setup(
             self._cost.matrix(step0.Q), np.array(step0.p), self._constraint.matrix(step0.J),
-            b, b.copy(), verbose=False, warm_starting=True, **self._settings,
+            b, b.copy(), **({"verbose": False, "warm_starting": True} | self._settings),
         )  # fmt: skip
         self._first = True
 

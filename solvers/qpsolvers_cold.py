@@ -8,6 +8,7 @@ harness's timer.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
@@ -19,6 +20,9 @@ from problems.errors import ConfigError
 from problems.step import QPStep
 from solvers.base import Result, Solver, package_version
 from solvers.profiles import PROFILES, settings
+
+# qpsolvers calls OSQP's solve() without raise_error, and OSQP 1.x warns at every call.
+warnings.filterwarnings("ignore", message="The default value of raise_error", module="osqp")
 
 #: qpsolvers backend -> the pip distribution that provides it
 BACKENDS = {

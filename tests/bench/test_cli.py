@@ -38,3 +38,14 @@ def test_unknown_listing_is_a_one_line_error():
     assert completed.returncode == 2
     assert "Traceback" not in completed.stderr
     assert "wombats" in completed.stderr and "robots" in completed.stderr
+
+
+def test_list_solvers_shows_kind_and_version():
+    result = CliRunner().invoke(cli, ["list", "solvers"])
+    assert result.exit_code == 0
+    lines = {line.split()[0]: line for line in result.output.splitlines()[1:]}
+    assert "neural" in lines["ie-rnn"] and "conventional-warm" in lines["osqp"]
+    assert "conventional-cold" in lines["qpsolvers:osqp"]
+    import osqp
+
+    assert osqp.__version__ in lines["osqp"]
