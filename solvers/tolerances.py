@@ -47,13 +47,6 @@ KNOWN_LIMITS: dict[str, KKTTolerance] = {
         1e-7, measured=2.8e-9,
         reason="proximal augmented Lagrangian: stops on residuals of 1e-9",
     ),
-    "qpsolvers:scs": KKTTolerance(
-        1e-7, measured=1.0e-10, reason="first-order (ADMM) conic solver: stops on residuals"
-    ),
-    "qpsolvers:piqp": KKTTolerance(
-        1e-7, measured=1.1e-9,
-        reason="proximal interior point: regularised KKT, stops on residuals of 1e-9",
-    ),
     "qpsolvers:highs": KKTTolerance(
         2e-6, measured=2.9e-7,
         reason="HiGHS's QP solver stops near 1e-7 even with feasibility tolerances of 1e-9",
