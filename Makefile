@@ -14,7 +14,7 @@ $(BIN)/python:
 
 # Reinstall only when the project's requirements change.
 $(STAMP): $(BIN)/python pyproject.toml constraints.txt
-	$(BIN)/python -m pip install --quiet -c constraints.txt -e ".[test,robots,qp]"
+	$(BIN)/python -m pip install --quiet -c constraints.txt -e ".[test,robots,qp,dask]"
 	touch $(STAMP)
 
 install: $(STAMP)

@@ -1,23 +1,35 @@
-"""The ``ndqp`` command line."""
+"""The ``ndqp`` command line.
+
+    ndqp run [MATRIX] --out DIR [--jobs N] [--executor serial|process|dask] ...
+    ndqp show DIR
+    ndqp list [solvers|robots|paths|schemes|noises|matrices|synthetic]
+
+User errors print one line per problem (``ndqp: error: ...``) and exit with status 2;
+an interrupted run exits with 130 and says how to resume; a run with lost cells exits 1.
+"""
 
 from __future__ import annotations
 
+import os
 import sys
 
 import click
 
 import solvers
 from bench import __version__
+from bench import matrix as matrices
 from problems import noise, paths, robots, schemes, synthetic
 from problems.errors import ConfigError
 
-_LISTS = {
-    "robots": (robots.REGISTRY, "robot"),
-    "paths": (paths.REGISTRY, "path"),
-    "schemes": (schemes.REGISTRY, "scheme"),
-    "noises": (noise.REGISTRY, "noise kind"),
-    "synthetic": (synthetic.REGISTRY, "synthetic problem"),
+_REGISTRIES = {
+    "robots": robots.REGISTRY,
+    "paths": paths.REGISTRY,
+    "schemes": schemes.REGISTRY,
+    "noises": noise.REGISTRY,
+    "synthetic": synthetic.REGISTRY,
 }
+_LISTS = sorted([*_REGISTRIES, "solvers", "matrices"])
+DEFAULT_OUT = os.path.join("results", "latest")
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -34,35 +46,120 @@ def _list_solvers() -> None:
         if row.available:
             state = row.version
         else:
-            state = (
-                f"not installed: pip install 'ndqp-bench[{row.extra}]'"
-                if row.extra
-                else row.missing
-            )
+            state = f"not installed: pip install 'ndqp-bench[{row.extra}]'" if row.extra else row.missing
         click.echo(f"  {row.name:<{width}}  {row.kind:<17}  {state:<10}  {row.description}")
 
 
+def _list_matrices() -> None:
+    click.echo("matrices:")
+    for name in matrices.shipped_names():
+        loaded = matrices.load(name)
+        click.echo(f"  {name:<6}  {len(loaded.cells):>4} cells  {loaded.description}")
+
+
 @cli.command("list")
-@click.argument("what", required=False, type=click.Choice(sorted([*_LISTS, "solvers"])))
+@click.argument("what", required=False, type=click.Choice(_LISTS))
 def list_command(what: str | None) -> None:
     """List what can be benchmarked (default: everything)."""
-    for key in [what] if what else sorted([*_LISTS, "solvers"]):
+    for key in [what] if what else _LISTS:
         if key == "solvers":
             _list_solvers()
-            continue
-        registry, _ = _LISTS[key]
-        click.echo(f"{key}:")
-        width = max(len(name) for name in registry.names())
-        for name in registry.names():
-            click.echo(f"  {name:<{width}}  {registry.describe(name)}")
+        elif key == "matrices":
+            _list_matrices()
+        else:
+            registry = _REGISTRIES[key]
+            click.echo(f"{key}:")
+            width = max(len(name) for name in registry.names())
+            for name in registry.names():
+                click.echo(f"  {name:<{width}}  {registry.describe(name)}")
+
+
+def _split(value: str | None) -> list[str] | None:
+    return [item.strip() for item in value.split(",") if item.strip()] if value else None
+
+
+@cli.command("run")
+@click.argument("matrix", required=False, default="paper")
+@click.option("--out", "out", default=DEFAULT_OUT, show_default=True, help="Run directory.")
+@click.option("--jobs", type=click.IntRange(min=1), default=os.cpu_count() or 1, show_default=True,
+              help="Parallel workers.")  # fmt: skip
+@click.option("--executor", default="process", show_default=True, help="serial, process or dask.")
+@click.option("--scheduler", default=None, help="Dask scheduler address (default: a LocalCluster).")
+@click.option("--resume", is_flag=True, help="Complete a run in --out, skipping finished cells.")
+@click.option("--solvers", "solver_filter", default=None, help="Comma-separated solver labels.")
+@click.option("--schemes", "scheme_filter", default=None, help="Comma-separated scheme names.")
+@click.option("--noises", "noise_filter", default=None, help="Comma-separated noise kinds.")
+@click.option("--modes", "mode_filter", default=None, help="closed-loop, lockstep or both.")
+@click.option("--duration", type=float, default=None, help="Override the task duration [s].")
+@click.option("--period", type=float, default=None, help="Override the control period [s].")
+@click.option("--quiet", is_flag=True, help="No progress line.")
+def run_command(matrix, out, jobs, executor, scheduler, resume, solver_filter, scheme_filter,
+                noise_filter, mode_filter, duration, period, quiet) -> None:  # fmt: skip
+    """Run a benchmark MATRIX (a shipped name or a TOML file; default: paper)."""
+    from bench import run as runner
+
+    chosen = matrices.load(matrix).select(
+        solvers=_split(solver_filter), schemes=_split(scheme_filter), noises=_split(noise_filter),
+        modes=_split(mode_filter), duration=duration, period=period,
+    )  # fmt: skip
+    resume_hint = _resume_command(out)
+    try:
+        report = runner.run(
+            chosen, out, executor=executor, jobs=jobs, scheduler=scheduler, resume=resume,
+            progress=None if quiet else sys.stderr,
+        )  # fmt: skip
+    except KeyboardInterrupt:
+        click.echo(f"\nndqp: interrupted; finished cells are kept in {out}. Resume with:\n  {resume_hint}", err=True)
+        sys.exit(130)
+    cells = len(report.ran) + len(report.skipped)
+    click.echo(f"{cells} cells in {report.directory} ({len(report.ran)} run now, {len(report.skipped)} resumed)")
+    click.echo(f"summary: {report.directory / 'summary.csv'}")
+    if report.lost:
+        for cell, reason in sorted(report.lost.items()):
+            click.echo(f"ndqp: lost cell {cell}: {reason}", err=True)
+        click.echo(f"ndqp: {len(report.lost)} cells were lost; complete the run with:\n  {resume_hint}", err=True)
+        sys.exit(1)
+
+
+def _resume_command(out: str) -> str:
+    args = [a for a in sys.argv[1:] if a != "--resume"]
+    if "--out" not in " ".join(args):
+        args += ["--out", out]
+    return "ndqp " + " ".join(args) + " --resume"
+
+
+_SHOW_COLUMNS = ["cell", "steps", "failures", "pos_err_max", "pos_err_final", "x_err_max",
+                 "residual_final", "drift_final", "solve_us_median", "solve_us_p99", "status"]  # fmt: skip
+
+
+@cli.command("show")
+@click.argument("directory", type=click.Path(file_okay=False))
+def show_command(directory: str) -> None:
+    """Print the summary table of a run DIRECTORY."""
+    import pandas as pd
+
+    from bench.store import load_run
+
+    meta, summary = load_run(directory)
+    click.echo(f"{meta.get('matrix_name')} (hash {meta.get('matrix_hash')}), started {meta.get('started')}, "
+               f"complete: {meta.get('complete')}")  # fmt: skip
+    with pd.option_context("display.width", 250, "display.max_colwidth", 90, "display.max_rows", None):
+        click.echo(summary[_SHOW_COLUMNS].to_string(index=False, float_format=lambda v: f"{v:.3g}"))
 
 
 def main() -> None:
-    """Entry point: user errors print one line and exit with status 2."""
+    """Entry point: user errors print their lines and exit with status 2."""
     try:
-        cli.main(standalone_mode=True)
+        cli.main(standalone_mode=False)
+    except click.exceptions.Abort:
+        click.echo("ndqp: aborted", err=True)
+        sys.exit(130)
+    except click.ClickException as exc:
+        click.echo(f"ndqp: error: {exc.format_message()}", err=True)
+        sys.exit(exc.exit_code)
     except ConfigError as exc:
-        click.echo(f"ndqp: error: {exc}", err=True)
+        for line in str(exc).splitlines():
+            click.echo(f"ndqp: error: {line}", err=True)
         sys.exit(2)
 
 

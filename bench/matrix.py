@@ -1,0 +1,512 @@
+"""Benchmark matrices: TOML files of scenarios times solvers, validated before anything runs.
+
+A matrix file::
+
+    name = "paper"
+    description = "..."
+
+    [settings]                 # defaults for every scenario
+    period = 0.001             # control period h [s]
+    duration = 8.0             # task duration T [s]
+    record_every = 10          # keep every 10th step in steps.parquet
+    seed = 0                   # seed of the random noises
+    warmup_steps = 20          # unrecorded solves before each cell
+
+    [[scenarios]]
+    scheme = "repetitive-motion"
+    robot = "jaco2"
+    path = "starfish"
+    modes = ["closed-loop", "lockstep"]
+    noises = [{ kind = "harmonic", scale = 1.5, channel = "rate" }, { kind = "none" }]
+    gains = { kappa = 6.0 }    # the scheme's parameters
+
+    [[solvers]]
+    name = "ie-rnn"
+    params = { nu1 = 500.0, nu2 = 2500.0 }
+
+    [[solvers]]
+    name = "*"                 # every other available solver, with its defaults
+
+Every scenario is expanded over its modes and noises; a cell is one expanded scenario
+and one solver. All problems are collected and reported at once, with the file and key.
+"""
+
+from __future__ import annotations
+
+import difflib
+import hashlib
+import json
+import math
+import tomllib
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import solvers as solver_registry
+from problems import noise as noise_registry
+from problems import paths, robots, schemes
+from problems.errors import ConfigError
+
+MODES = ("closed-loop", "lockstep")
+MATRIX_DIR = Path(__file__).parent / "matrices"
+
+_TOP_KEYS = {"name", "description", "settings", "scenarios", "solvers"}
+_SETTINGS = {
+    "period": (float, 1e-3),
+    "duration": (float, 8.0),
+    "record_every": (int, 10),
+    "seed": (int, 0),
+    "warmup_steps": (int, 20),
+}
+_SCENARIO_KEYS = {"name", "scheme", "robot", "path", "path_size", "modes", "noises", "gains", "q0"}
+_SCENARIO_KEYS |= set(_SETTINGS)
+_NOISE_KEYS = {"kind", "scale", "channel"}
+_SOLVER_KEYS = {"name", "label", "params", "y0"}
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One task: a scheme on a robot along a path, one noise, one mode, one timing.
+
+    Attributes
+    ----------
+    name
+        Prefix of the cell ids ("scheme/robot/path" unless the matrix names it).
+    scheme, robot, path
+        Registry names.
+    gains
+        The scheme's parameters.
+    path_size
+        Curve size [m]; None for the paper's.
+    q0
+        Start configuration [rad]; None for the robot's.
+    noise, scale, channel
+        Noise kind, its scale (resolved: the kind's default when not given) and channel.
+    mode
+        "closed-loop" or "lockstep".
+    period, duration
+        Control period h and task duration T [s].
+    record_every, seed, warmup_steps
+        See the module docstring.
+    """
+
+    name: str
+    scheme: str
+    robot: str
+    path: str
+    gains: dict[str, float]
+    path_size: float | None
+    q0: tuple[float, ...] | None
+    noise: str
+    scale: float
+    channel: str
+    mode: str
+    period: float
+    duration: float
+    record_every: int
+    seed: int
+    warmup_steps: int
+
+    @property
+    def id(self) -> str:
+        return f"{self.name}/{self.noise}x{self.scale:g}-{self.channel}/{self.mode}"
+
+    @property
+    def steps(self) -> int:
+        """Number of control steps, t = 0, h, ..., T (both ends included)."""
+        return round(self.duration / self.period) + 1
+
+    def keys(self) -> dict[str, Any]:
+        """The key columns of the result tables (without cell and solver)."""
+        return {
+            "scheme": self.scheme, "robot": self.robot, "path": self.path, "noise": self.noise,
+            "scale": self.scale, "channel": self.channel, "mode": self.mode,
+        }  # fmt: skip
+
+
+@dataclass(frozen=True)
+class SolverSpec:
+    """A solver as the matrix lists it: label (unique), registry name, parameters, y0."""
+
+    label: str
+    name: str
+    params: dict[str, Any] = field(default_factory=dict)
+    y0: str | None = None
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One scenario and one solver: the unit whose results form one shard."""
+
+    scenario: Scenario
+    solver: SolverSpec
+
+    @property
+    def id(self) -> str:
+        return f"{self.scenario.id}/{self.solver.label}"
+
+
+@dataclass(frozen=True)
+class Job:
+    """A unit of work for an executor: a closed-loop cell, or a lockstep scenario with
+    the solvers it still needs (every solver sees the same posed, noisy steps)."""
+
+    scenario: Scenario
+    solvers: tuple[SolverSpec, ...]
+
+    @property
+    def cells(self) -> list[Cell]:
+        return [Cell(self.scenario, spec) for spec in self.solvers]
+
+    @property
+    def steps(self) -> int:
+        return self.scenario.steps * len(self.solvers)
+
+
+@dataclass(frozen=True)
+class Matrix:
+    """A validated, expanded matrix."""
+
+    name: str
+    description: str
+    source: str
+    scenarios: tuple[Scenario, ...]
+    solvers: tuple[SolverSpec, ...]
+
+    @property
+    def cells(self) -> list[Cell]:
+        return [Cell(s, spec) for s in self.scenarios for spec in self.solvers]
+
+    def jobs(self, done: set[str] = frozenset()) -> list[Job]:
+        """Units of work for the cells not in ``done``."""
+        jobs = []
+        for scenario in self.scenarios:
+            pending = tuple(s for s in self.solvers if Cell(scenario, s).id not in done)
+            if not pending:
+                continue
+            if scenario.mode == "lockstep":
+                jobs.append(Job(scenario, pending))
+            else:
+                jobs.extend(Job(scenario, (spec,)) for spec in pending)
+        return jobs
+
+    def to_dict(self) -> dict[str, Any]:
+        """The resolved matrix (what meta.json records and the hash covers)."""
+        return {
+            "name": self.name,
+            "description": self.description,
+            "scenarios": [asdict(s) for s in self.scenarios],
+            "solvers": [asdict(s) for s in self.solvers],
+        }
+
+    @property
+    def hash(self) -> str:
+        text = json.dumps(self.to_dict(), sort_keys=True, default=str)
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+    def select(
+        self,
+        solvers: list[str] | None = None,
+        schemes: list[str] | None = None,
+        noises: list[str] | None = None,
+        modes: list[str] | None = None,
+        duration: float | None = None,
+        period: float | None = None,
+    ) -> Matrix:
+        """A sub-matrix (command-line filters and overrides), validated again."""
+        errors = _Errors(self.source)
+        for flag, wanted, valid in (
+            ("--solvers", solvers, [s.label for s in self.solvers]),
+            ("--schemes", schemes, sorted({s.scheme for s in self.scenarios})),
+            ("--noises", noises, sorted({s.noise for s in self.scenarios})),
+            ("--modes", modes, sorted({s.mode for s in self.scenarios})),
+        ):
+            for item in wanted or []:
+                if item not in valid:
+                    errors.add(flag, f"{item!r} is not in this matrix{_suggest(item, valid)}; it has: {', '.join(valid)}")
+        for flag, value in (("--duration", duration), ("--period", period)):
+            if value is not None and not (math.isfinite(value) and value > 0):
+                errors.add(flag, f"must be a positive number of seconds, got {value}")
+        errors.raise_if_any()
+        scenarios = [
+            s for s in self.scenarios
+            if (not schemes or s.scheme in schemes) and (not noises or s.noise in noises)
+            and (not modes or s.mode in modes)
+        ]  # fmt: skip
+        scenarios = [
+            replace(s, duration=duration or s.duration, period=period or s.period) for s in scenarios
+        ]
+        for s in scenarios:
+            _check_timing(errors, f"scenario {s.id}", s.period, s.duration)
+        errors.raise_if_any()
+        chosen = [s for s in self.solvers if not solvers or s.label in solvers]
+        if not scenarios or not chosen:
+            raise ConfigError(f"{self.source}: the filters leave no cell to run")
+        return replace(self, scenarios=tuple(scenarios), solvers=tuple(chosen))
+
+
+class _Errors:
+    """Collects problems as 'file: key: message' lines."""
+
+    def __init__(self, source: str) -> None:
+        self.source = source
+        self.lines: list[str] = []
+
+    def add(self, key: str, message: str) -> None:
+        self.lines.append(f"{self.source}: {key}: {message}")
+
+    def raise_if_any(self) -> None:
+        if self.lines:
+            raise ConfigError("\n".join(self.lines))
+
+
+def _suggest(word: str, valid) -> str:
+    close = difflib.get_close_matches(word, list(valid), n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def _check_keys(errors: _Errors, where: str, table: dict, valid: set[str]) -> None:
+    for key in table:
+        if key not in valid:
+            errors.add(f"{where}.{key}" if where else key, f"unknown key{_suggest(key, valid)}; valid keys: {', '.join(sorted(valid))}")
+
+
+def _number(errors: _Errors, key: str, value: Any, kind: type) -> Any:
+    """value as kind (int or float), or None after recording why not."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        errors.add(key, f"must be a number, got {type(value).__name__} {value!r}")
+        return None
+    if kind is int:
+        if not float(value).is_integer():
+            errors.add(key, f"must be a whole number, got {value!r}")
+            return None
+        return int(value)
+    if not math.isfinite(value):
+        errors.add(key, f"must be finite, got {value!r}")
+        return None
+    return float(value)
+
+
+def _check_timing(errors: _Errors, key: str, period: float, duration: float) -> None:
+    if period <= 0:
+        errors.add(f"{key}.period", f"must be > 0 s, got {period}")
+    if duration <= 0:
+        errors.add(f"{key}.duration", f"must be > 0 s, got {duration}")
+    if period > 0 and duration > 0 and period > duration:
+        errors.add(f"{key}.period", f"period {period} s is longer than the duration {duration} s")
+
+
+def _finite_params(errors: _Errors, key: str, table: Any) -> dict[str, Any]:
+    if not isinstance(table, dict):
+        errors.add(key, f"must be a table of parameters, got {type(table).__name__}")
+        return {}
+    for name, value in table.items():
+        if isinstance(value, float) and not math.isfinite(value):
+            errors.add(f"{key}.{name}", f"must be finite, got {value}")
+    return dict(table)
+
+
+def _settings(errors: _Errors, where: str, table: dict, defaults: dict[str, Any]) -> dict[str, Any]:
+    out = dict(defaults)
+    for key, (kind, _) in _SETTINGS.items():
+        if key in table:
+            value = _number(errors, f"{where}.{key}" if where else key, table[key], kind)
+            if value is not None:
+                out[key] = value
+    for key in ("record_every",):
+        if out[key] < 1:
+            errors.add(f"{where}.{key}", f"must be >= 1, got {out[key]}")
+    for key in ("seed", "warmup_steps"):
+        if out[key] < 0:
+            errors.add(f"{where}.{key}", f"must be >= 0, got {out[key]}")
+    return out
+
+
+def _parse_solvers(errors: _Errors, document: dict) -> list[SolverSpec]:
+    raw = document.get("solvers", [])
+    if not isinstance(raw, list) or not all(isinstance(s, dict) for s in raw):
+        errors.add("solvers", "must be an array of tables ([[solvers]])")
+        return []
+    specs = []
+    listed = {t.get("name") for t in raw}
+    for i, table in enumerate(raw):
+        key = f"solvers[{i}]"
+        _check_keys(errors, key, table, _SOLVER_KEYS)
+        name = table.get("name")
+        if name == "*":  # every available solver not listed, with its defaults
+            if set(table) != {"name"}:
+                errors.add(key, "name = \"*\" takes no other key")
+            specs.extend(SolverSpec(n, n) for n in solver_registry.available() if n not in listed)
+            continue
+        if not isinstance(name, str):
+            errors.add(f"{key}.name", "is required (a solver name, see `ndqp list solvers`)")
+            continue
+        params = _finite_params(errors, f"{key}.params", table.get("params", {}))
+        y0 = table.get("y0")
+        if y0 not in (None, "exact"):
+            errors.add(f"{key}.y0", f"must be 'exact' or absent, got {y0!r}")
+        try:
+            solver_registry.load(name, **params)
+        except ConfigError as exc:
+            errors.add(f"{key}", str(exc))
+        label = table.get("label", name)
+        if not isinstance(label, str) or not label or "/" in label:
+            errors.add(f"{key}.label", f"must be a non-empty name without '/', got {label!r}")
+            continue
+        specs.append(SolverSpec(label, name, params, y0))
+    labels = [s.label for s in specs]
+    for label in sorted({x for x in labels if labels.count(x) > 1}):
+        errors.add("solvers", f"label {label!r} is used twice; give one of them a distinct label")
+    return specs
+
+
+def _parse_noises(errors: _Errors, key: str, raw: Any) -> list[tuple[str, float, str]]:
+    if raw is None:
+        return [("none", 0.0, "rate")]
+    if not isinstance(raw, list) or not all(isinstance(n, dict) for n in raw) or not raw:
+        errors.add(key, "must be a non-empty array of tables like { kind = \"harmonic\", scale = 1.5 }")
+        return []
+    out = []
+    for j, table in enumerate(raw):
+        where = f"{key}[{j}]"
+        _check_keys(errors, where, table, _NOISE_KEYS)
+        kind = table.get("kind")
+        if not isinstance(kind, str):
+            errors.add(f"{where}.kind", f"is required; valid kinds: {', '.join(noise_registry.names())}")
+            continue
+        scale = table.get("scale")
+        if scale is not None:
+            scale = _number(errors, f"{where}.scale", scale, float)
+            if scale is None:
+                continue
+        channel = table.get("channel", "rate")
+        try:
+            made = noise_registry.load(kind, scale=scale, channel=channel)
+        except ConfigError as exc:
+            errors.add(where, str(exc))
+            continue
+        out.append((made.kind, made.scale, made.channel))
+    return out
+
+
+def _parse_scenario(errors: _Errors, i: int, table: dict, defaults: dict[str, Any]) -> list[Scenario]:
+    key = f"scenarios[{i}]"
+    _check_keys(errors, key, table, _SCENARIO_KEYS)
+    names = {}
+    for field_name, registry in (("scheme", schemes), ("robot", robots), ("path", paths)):
+        value = table.get(field_name)
+        if not isinstance(value, str):
+            errors.add(f"{key}.{field_name}", f"is required; valid names: {', '.join(registry.names())}")
+            return []
+        if value not in registry.names():
+            errors.add(f"{key}.{field_name}", f"unknown {field_name} {value!r}{_suggest(value, registry.names())}; valid names: {', '.join(registry.names())}")
+            return []
+        names[field_name] = value
+    settings = _settings(errors, key, table, defaults)
+    _check_timing(errors, key, settings["period"], settings["duration"])
+    gains = _finite_params(errors, f"{key}.gains", table.get("gains", {}))
+    size = table.get("path_size")
+    if size is not None:
+        size = _number(errors, f"{key}.path_size", size, float)
+    modes = table.get("modes", ["closed-loop"])
+    if not isinstance(modes, list) or not modes:
+        errors.add(f"{key}.modes", f"must be a non-empty array of: {', '.join(MODES)}")
+        modes = []
+    for mode in modes:
+        if mode not in MODES:
+            errors.add(f"{key}.modes", f"unknown mode {mode!r}{_suggest(str(mode), MODES)}; valid modes: {', '.join(MODES)}")
+    noises = _parse_noises(errors, f"{key}.noises", table.get("noises"))
+
+    # Build the problem once: the constructors check gains, sizes and q0 themselves.
+    q0 = table.get("q0")
+    try:
+        robot = robots.load(names["robot"])
+        if q0 is not None:
+            q0 = np.asarray(q0, dtype=float)
+            if q0.shape != (robot.n,) or not np.all(np.isfinite(q0)):
+                errors.add(f"{key}.q0", f"must be {robot.n} finite joint angles [rad] for {robot.name}")
+                return []
+            q0 = tuple(float(v) for v in q0)
+        path = paths.load(names["path"], duration=max(settings["duration"], 1e-9), size=size,
+                          origin=robot.position(np.array(q0) if q0 else robot.q0))  # fmt: skip
+        schemes.load(names["scheme"], robot, path, **gains)
+    except (ConfigError, TypeError, ValueError) as exc:
+        errors.add(key, str(exc))
+        return []
+
+    prefix = table.get("name", f"{names['scheme']}/{names['robot']}/{names['path']}")
+    if not isinstance(prefix, str) or not prefix:
+        errors.add(f"{key}.name", "must be a non-empty string")
+        return []
+    return [
+        Scenario(
+            name=prefix, scheme=names["scheme"], robot=names["robot"], path=names["path"],
+            gains=gains, path_size=size, q0=q0, noise=kind, scale=scale, channel=channel,
+            mode=mode, **settings,
+        )  # fmt: skip
+        for mode in modes if mode in MODES
+        for kind, scale, channel in noises
+    ]
+
+
+def parse(document: dict, source: str = "<matrix>") -> Matrix:
+    """Validate a parsed TOML document and expand it into a Matrix.
+
+    Raises
+    ------
+    ConfigError
+        With one line per problem found, each naming the file and key.
+    """
+    errors = _Errors(source)
+    _check_keys(errors, "", document, _TOP_KEYS)
+    settings_table = document.get("settings", {})
+    if not isinstance(settings_table, dict):
+        errors.add("settings", "must be a table")
+        settings_table = {}
+    _check_keys(errors, "settings", settings_table, set(_SETTINGS))
+    defaults = _settings(errors, "settings", settings_table, {k: d for k, (_, d) in _SETTINGS.items()})
+    raw = document.get("scenarios", [])
+    if not isinstance(raw, list) or not all(isinstance(s, dict) for s in raw):
+        errors.add("scenarios", "must be an array of tables ([[scenarios]])")
+        raw = []
+    scenarios = [s for i, table in enumerate(raw) for s in _parse_scenario(errors, i, table, defaults)]
+    specs = _parse_solvers(errors, document)
+    if not raw:
+        errors.add("scenarios", "the matrix has no scenario")
+    if not document.get("solvers"):
+        errors.add("solvers", "the matrix has no solver")
+    ids = [s.id for s in scenarios]
+    for dup in sorted({x for x in ids if ids.count(x) > 1}):
+        errors.add("scenarios", f"two scenarios expand to {dup!r}; give one of them a `name`")
+    name = document.get("name", Path(source).stem)
+    if not isinstance(name, str):
+        errors.add("name", "must be a string")
+    errors.raise_if_any()
+    return Matrix(name, str(document.get("description", "")), source, tuple(scenarios), tuple(specs))
+
+
+def load(name_or_path: str | Path) -> Matrix:
+    """A matrix by shipped name ("paper", "quick", "full") or by file path."""
+    candidate = Path(name_or_path)
+    shipped = MATRIX_DIR / f"{name_or_path}.toml"
+    if shipped.is_file() and not candidate.suffix:
+        candidate = shipped
+    if not candidate.is_file():
+        valid = ", ".join(shipped_names())
+        raise ConfigError(f"matrix {str(name_or_path)!r} not found: give a TOML file or one of: {valid}")
+    try:
+        document = tomllib.loads(candidate.read_text(encoding="utf-8"))
+    except UnicodeDecodeError:
+        raise ConfigError(f"{candidate}: not a text file; a matrix is a TOML file") from None
+    except OSError as exc:
+        raise ConfigError(f"{candidate}: cannot be read ({exc.strerror})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{candidate}: not valid TOML ({exc})") from None
+    return parse(document, str(candidate))
+
+
+def shipped_names() -> list[str]:
+    """Names of the matrices shipped with the package."""
+    return sorted(p.stem for p in MATRIX_DIR.glob("*.toml"))

@@ -1,0 +1,150 @@
+"""Run a matrix into a run directory: resumable, parallel, nothing lost on interruption."""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TextIO
+
+import pandas as pd
+
+from bench import execute as executors
+from bench import meta as run_meta
+from bench.matrix import Matrix
+from bench.store import RunDirectory
+
+
+@dataclass
+class RunReport:
+    """What a run did.
+
+    Attributes
+    ----------
+    directory
+        The run directory.
+    ran, skipped
+        Cells run now, and cells found finished (``--resume``).
+    lost
+        Cell id -> reason, for cells that could not be completed (a worker died, or the
+        harness itself raised); ``--resume`` runs them again.
+    summary, steps
+        The consolidated tables.
+    """
+
+    directory: Path
+    ran: list[str] = field(default_factory=list)
+    skipped: list[str] = field(default_factory=list)
+    lost: dict[str, str] = field(default_factory=dict)
+    summary: pd.DataFrame | None = None
+    steps: pd.DataFrame | None = None
+
+    @property
+    def complete(self) -> bool:
+        return not self.lost
+
+
+class Progress:
+    """One status line: cells done, steps per second, time left."""
+
+    def __init__(self, total_cells: int, total_steps: int, stream: TextIO | None) -> None:
+        self.total_cells, self.total_steps = total_cells, total_steps
+        self.cells = self.steps = 0
+        self.stream = stream
+        self.start = time.perf_counter()
+        self.tty = bool(stream and stream.isatty())
+        self._last_line = 0.0
+
+    def update(self, cells: int, steps: int) -> None:
+        self.cells += cells
+        self.steps += steps
+        if self.stream is None:
+            return
+        now = time.perf_counter()
+        finished = self.cells == self.total_cells
+        if not self.tty and not finished and now - self._last_line < 5.0:
+            return  # in a log, one line every few seconds is enough
+        self._last_line = now
+        elapsed = max(now - self.start, 1e-9)
+        rate = self.steps / elapsed
+        left = (self.total_steps - self.steps) / rate if rate > 0 else float("nan")
+        width = 24
+        filled = int(width * self.cells / max(self.total_cells, 1))
+        line = (
+            f"[{'#' * filled}{'.' * (width - filled)}] {self.cells}/{self.total_cells} cells, "
+            f"{rate:,.0f} steps/s, {_clock(left)} left"
+        )
+        self.stream.write(("\r" + line) if self.tty else line + "\n")
+        if self.tty and finished:
+            self.stream.write("\n")
+        self.stream.flush()
+
+
+def _clock(seconds: float) -> str:
+    if seconds != seconds:  # NaN
+        return "?"
+    minutes, secs = divmod(int(round(seconds)), 60)
+    return f"{minutes}:{secs:02d}"
+
+
+def run(
+    matrix: Matrix,
+    out: str | Path,
+    executor: str = "process",
+    jobs: int = 2,
+    scheduler: str | None = None,
+    resume: bool = False,
+    progress: TextIO | None = sys.stderr,
+) -> RunReport:
+    """Run every unfinished cell of ``matrix`` into ``out`` and consolidate the tables.
+
+    Raises
+    ------
+    ConfigError
+        If ``out`` may not be written (see :meth:`RunDirectory.open`) or the executor is
+        unknown or unreachable; nothing is written then.
+    KeyboardInterrupt
+        After keeping every finished cell; the caller says how to resume.
+    """
+    if executor not in executors.EXECUTORS:
+        from problems.errors import ConfigError
+
+        raise ConfigError(f"unknown executor {executor!r}; valid executors: {', '.join(executors.EXECUTORS)}")
+    directory = RunDirectory(Path(out))
+    matrix_hash = matrix.hash
+    done = directory.open(matrix_hash, matrix.name, resume)
+    report = RunReport(directory.path, skipped=sorted(done))
+    pending = matrix.jobs(done)
+    bar = Progress(sum(len(j.solvers) for j in pending), sum(j.steps for j in pending), progress)
+
+    def one_pass(submit_all, jobs_to_run):
+        lost_jobs = []
+        for job, outcome in submit_all(jobs_to_run):
+            if isinstance(outcome, Exception):
+                lost_jobs.append(job)
+                for cell in job.cells:
+                    report.lost[cell.id] = f"{type(outcome).__name__}: {outcome}"
+                continue
+            for output in outcome:
+                directory.write_cell(output.cell_id, output.steps, output.summary, matrix_hash)
+                report.ran.append(output.cell_id)
+                report.lost.pop(output.cell_id, None)
+            bar.update(len(job.solvers), job.steps)
+        return lost_jobs
+
+    # The executor is started before anything is written: an unreachable scheduler
+    # leaves no run directory behind.
+    with executors.executor(executor, jobs, scheduler) as submit_all:
+        meta = (directory.read_meta() if done else None) or run_meta.collect(matrix, executor, jobs)
+        meta.update(executor=executor, jobs=jobs, complete=False, resumed=bool(done), finished=None)
+        directory.path.mkdir(parents=True, exist_ok=True)
+        directory.write_meta(meta)
+        lost_jobs = one_pass(submit_all, pending)
+    if lost_jobs:  # a dead worker breaks its pool: one more try in a fresh one
+        with executors.executor(executor, jobs, scheduler) as submit_all:
+            one_pass(submit_all, lost_jobs)
+    report.steps, report.summary = directory.consolidate(matrix_hash)
+    meta.update(finished=run_meta.now(), complete=report.complete, lost_cells=sorted(report.lost))
+    directory.write_meta(meta)
+    return report

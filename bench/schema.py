@@ -1,0 +1,146 @@
+"""The result tables: every column's name, dtype, unit and meaning, in one place.
+
+A run directory holds ``steps.parquet`` (one row per cell and recorded step),
+``summary.parquet`` / ``summary.csv`` (one row per cell) and ``meta.json``. Tables are
+checked against these schemas when written and when read back; columns marked
+``timing`` are the only ones allowed to differ between two runs of the same matrix.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import pandas as pd
+
+from problems.errors import ConfigError
+
+
+class Column(NamedTuple):
+    """One column of a result table."""
+
+    name: str
+    dtype: str  # pandas dtype name; "list" for list<float64> traces
+    unit: str
+    description: str
+    timing: bool = False
+
+
+KEY_COLUMNS = (
+    Column("cell", "string", "", "cell id: scenario and solver label"),
+    Column("scheme", "string", "", "scheme name"),
+    Column("robot", "string", "", "robot name"),
+    Column("path", "string", "", "path name"),
+    Column("noise", "string", "", "noise kind"),
+    Column("scale", "float64", "", "noise scale"),
+    Column("channel", "string", "", "noise channel: rate, value or state"),
+    Column("mode", "string", "", "lockstep or closed-loop"),
+    Column("solver", "string", "", "solver label in the matrix"),
+)
+
+STEP_COLUMNS = (
+    *KEY_COLUMNS,
+    Column("step", "int64", "", "control step index k"),
+    Column("t", "float64", "s", "time t_k = k h"),
+    Column("solve_s", "float64", "s", "wall time of the solve call alone", timing=True),
+    Column("backend_solve_s", "float64", "s", "the solver's own solve time, NaN if none", timing=True),
+    Column("iterations", "float64", "", "iterations or sub-steps, NaN if unknown"),
+    Column("x_err", "float64", "x units", "||x - x*||, x* exact on the noise-free step"),
+    Column("residual", "float64", "", "||A Y - Z|| on the noise-free step (paper's residual)"),
+    Column("primal_res", "float64", "", "||J x - b|| on the noise-free step"),
+    Column("dual_res", "float64", "", "||Q x + p + J' lam|| on the noise-free step"),
+    Column("cond_j", "float64", "", "condition number of J (sigma_max / sigma_min)"),
+    Column("pos_err_x", "float64", "m", "F(q) - R(t), x (closed loop; NaN in lockstep)"),
+    Column("pos_err_y", "float64", "m", "F(q) - R(t), y"),
+    Column("pos_err_z", "float64", "m", "F(q) - R(t), z"),
+    Column("pos_err", "float64", "m", "||F(q) - R(t)||"),
+    Column("drift", "float64", "rad", "||q - q0||"),
+    Column("status", "string", "", "ok, failed or diverged"),
+    Column("message", "string", "", "why a step is not ok"),
+    Column("q", "list", "rad", "joint angles at t_k"),
+    Column("dq", "list", "rad/s", "joint velocities at t_k"),
+    Column("ddq", "list", "rad/s^2", "joint accelerations over [t_k, t_k+1]"),
+    Column("x", "list", "x units", "the solver's x (dq for velocity schemes, ddq for acceleration)"),
+)
+
+SUMMARY_COLUMNS = (
+    *KEY_COLUMNS,
+    Column("solver_name", "string", "", "registry name of the solver"),
+    Column("kind", "string", "", "neural, conventional-cold or conventional-warm"),
+    Column("steps", "int64", "", "steps run"),
+    Column("failures", "int64", "", "steps whose status is not ok"),
+    Column("pos_err_max", "float64", "m", "max ||F(q) - R(t)|| (closed loop)"),
+    Column("pos_err_final", "float64", "m", "||F(q) - R(t)|| at the last step"),
+    Column("x_err_max", "float64", "x units", "max ||x - x*||"),
+    Column("x_err_final", "float64", "x units", "||x - x*|| at the last step"),
+    Column("residual_final", "float64", "", "||A Y - Z|| at the last step"),
+    Column("drift_final", "float64", "rad", "||q - q0|| at the last step"),
+    Column("solve_us_median", "float64", "us", "median solve time", timing=True),
+    Column("solve_us_p90", "float64", "us", "90th percentile solve time", timing=True),
+    Column("solve_us_p99", "float64", "us", "99th percentile solve time", timing=True),
+    Column("wall_s", "float64", "s", "wall time of the whole cell", timing=True),
+    Column("status", "string", "", "ok, or the first non-ok status"),
+    Column("message", "string", "", "the first non-ok message"),
+)
+
+KEY_NAMES = tuple(column.name for column in KEY_COLUMNS)
+STEP_SORT = ("cell", "step")
+SUMMARY_SORT = ("cell",)
+
+
+def timing_columns(columns: tuple[Column, ...]) -> list[str]:
+    """Names of the columns that hold measured times."""
+    return [column.name for column in columns if column.timing]
+
+
+def conform(frame: pd.DataFrame, columns: tuple[Column, ...]) -> pd.DataFrame:
+    """The frame with exactly these columns, in order, with their dtypes."""
+    names = [column.name for column in columns]
+    missing = [name for name in names if name not in frame.columns]
+    if missing:
+        raise ValueError(f"table lacks columns {missing}")
+    out = frame.loc[:, names].copy()
+    for column in columns:
+        if column.dtype == "list":
+            out[column.name] = [np.asarray(v, dtype=float) for v in out[column.name]]
+        else:
+            out[column.name] = out[column.name].astype(column.dtype)
+    return out
+
+
+def check(frame: pd.DataFrame, columns: tuple[Column, ...], source: str) -> pd.DataFrame:
+    """Verify a table read back from ``source``: names, order and dtypes.
+
+    Raises
+    ------
+    ConfigError
+        Naming the file and what is wrong with it.
+    """
+    names = [column.name for column in columns]
+    if list(frame.columns) != names:
+        extra = sorted(set(frame.columns) - set(names))
+        missing = [name for name in names if name not in frame.columns]
+        raise ConfigError(f"{source}: not an ndqp table (missing columns {missing}, unexpected {extra})")
+    for column in columns:
+        series = frame[column.name]
+        if column.dtype == "list":
+            if len(series) and not isinstance(series.iloc[0], np.ndarray | list):
+                raise ConfigError(f"{source}: column {column.name!r} should hold lists")
+        elif str(series.dtype) != column.dtype and not _compatible(series.dtype, column.dtype):
+            raise ConfigError(f"{source}: column {column.name!r} has dtype {series.dtype}, expected {column.dtype}")
+    return frame
+
+
+def _compatible(actual, expected: str) -> bool:
+    if expected == "string":
+        return pd.api.types.is_string_dtype(actual)
+    return False
+
+
+def describe(columns: tuple[Column, ...]) -> str:
+    """A Markdown table of the columns (for documentation)."""
+    lines = ["| column | dtype | unit | meaning |", "| --- | --- | --- | --- |"]
+    for column in columns:
+        suffix = " (timing)" if column.timing else ""
+        lines.append(f"| {column.name} | {column.dtype} | {column.unit} | {column.description}{suffix} |")
+    return "\n".join(lines)

@@ -1,0 +1,223 @@
+"""The run directory: shards written atomically, consolidated tables, meta.json.
+
+Layout::
+
+    DIR/meta.json           the run's metadata and the resolved matrix (and its hash)
+    DIR/shards/*.parquet    one steps and one summary shard per finished cell
+    DIR/steps.parquet       all recorded steps, sorted by (cell, step)
+    DIR/summary.parquet     one row per cell, sorted by cell
+    DIR/summary.csv         the same, as CSV
+
+Every file is written to a temporary name in its directory and renamed into place, so a
+file either is complete or is not there. Shards carry the matrix hash; a shard whose
+hash differs from meta.json's is never used.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from bench import schema
+from problems.errors import ConfigError
+
+META = "meta.json"
+STEPS = "steps.parquet"
+SUMMARY = "summary.parquet"
+SUMMARY_CSV = "summary.csv"
+SHARDS = "shards"
+_HASH_KEY = b"ndqp_matrix_hash"
+_CELL_KEY = b"ndqp_cell"
+_UMASK = os.umask(0)
+os.umask(_UMASK)
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` through a temporary file and a rename."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        os.fchmod(fd, 0o666 & ~_UMASK)  # mkstemp creates 0600; give the usual mode
+        with os.fdopen(fd, "wb") as handle:
+            handle.write(data)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _table(frame: pd.DataFrame, matrix_hash: str, cell: str = "") -> pa.Table:
+    table = pa.Table.from_pandas(frame, preserve_index=False)
+    metadata = dict(table.schema.metadata or {})
+    metadata[_HASH_KEY] = matrix_hash.encode()
+    if cell:
+        metadata[_CELL_KEY] = cell.encode()
+    return table.replace_schema_metadata(metadata)
+
+
+def write_parquet(path: Path, frame: pd.DataFrame, matrix_hash: str, cell: str = "") -> None:
+    """Atomically write ``frame`` as Parquet, tagged with the matrix hash."""
+    sink = pa.BufferOutputStream()
+    pq.write_table(_table(frame, matrix_hash, cell), sink, compression="zstd")
+    atomic_write_bytes(path, sink.getvalue().to_pybytes())
+
+
+def read_parquet(path: Path, columns: tuple[schema.Column, ...], matrix_hash: str | None) -> pd.DataFrame:
+    """Read a table and check its schema and (when given) its matrix hash."""
+    try:
+        table = pq.read_table(path)
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: missing") from None
+    except (pa.ArrowInvalid, OSError) as exc:
+        raise ConfigError(f"{path}: unreadable or truncated Parquet ({exc})") from None
+    found = (table.schema.metadata or {}).get(_HASH_KEY, b"").decode()
+    if matrix_hash is not None and found != matrix_hash:
+        raise ConfigError(f"{path}: belongs to another run (matrix hash {found or 'none'}, expected {matrix_hash})")
+    frame = table.to_pandas()
+    for column in columns:
+        if column.dtype == "string" and column.name in frame:
+            frame[column.name] = frame[column.name].astype("string")
+    return schema.check(frame, columns, str(path))
+
+
+def shard_name(cell_id: str) -> str:
+    """A file-system safe, unique stem for a cell's shards."""
+    slug = "".join(c if c.isalnum() or c in "-_." else "_" for c in cell_id)[:80]
+    digest = hashlib.sha1(cell_id.encode()).hexdigest()[:10]
+    return f"{slug}-{digest}"
+
+
+class RunDirectory:
+    """A run directory and the rules for creating, resuming and completing it."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = Path(path)
+        self.shards = self.path / SHARDS
+
+    # -- metadata -----------------------------------------------------------------------
+
+    def read_meta(self) -> dict[str, Any] | None:
+        meta = self.path / META
+        if not meta.is_file():
+            return None
+        try:
+            return json.loads(meta.read_text(encoding="utf-8"))
+        except (OSError, json.JSONDecodeError) as exc:
+            raise ConfigError(f"{meta}: unreadable ({exc})") from None
+
+    def write_meta(self, meta: dict[str, Any]) -> None:
+        text = json.dumps(meta, indent=2, sort_keys=True, default=str) + "\n"
+        atomic_write_bytes(self.path / META, text.encode())
+
+    def open(self, matrix_hash: str, matrix_name: str, resume: bool) -> set[str]:
+        """Check that the run may write here; return the ids of finished cells.
+
+        Raises
+        ------
+        ConfigError
+            If the path is a file, holds something else, holds another matrix's run,
+            or holds this run and ``resume`` is false.
+        """
+        if self.path.exists() and not self.path.is_dir():
+            raise ConfigError(f"--out {self.path}: is a file; give a directory")
+        meta = self.read_meta() if self.path.is_dir() else None
+        if meta is None:
+            if self.path.is_dir() and any(self.path.iterdir()):
+                raise ConfigError(f"--out {self.path}: not empty and holds no ndqp run; choose another directory")
+            return set()
+        if meta.get("matrix_hash") != matrix_hash:
+            raise ConfigError(
+                f"--out {self.path}: holds a run of matrix {meta.get('matrix_name')!r} "
+                f"(hash {meta.get('matrix_hash')}), not of {matrix_name!r} with these settings "
+                f"(hash {matrix_hash}); choose another --out, runs are never mixed"
+            )
+        if not resume:
+            raise ConfigError(
+                f"--out {self.path}: already holds a run of {matrix_name!r}; "
+                "pass --resume to complete it, or choose another --out"
+            )
+        return self.finished(matrix_hash)
+
+    # -- shards -------------------------------------------------------------------------
+
+    def finished(self, matrix_hash: str) -> set[str]:
+        """Cells whose two shards are present and belong to this matrix; partial or
+        foreign shards are removed so that they are run again."""
+        done: set[str] = set()
+        if not self.shards.is_dir():
+            return done
+        for leftover in self.shards.glob(".*.tmp"):
+            leftover.unlink(missing_ok=True)
+        for summary in self.shards.glob("*.summary.parquet"):
+            steps = summary.with_name(summary.name.replace(".summary.", ".steps."))
+            try:
+                frame = read_parquet(summary, schema.SUMMARY_COLUMNS, matrix_hash)
+                read_parquet(steps, schema.STEP_COLUMNS, matrix_hash)
+            except ConfigError:
+                summary.unlink(missing_ok=True)
+                steps.unlink(missing_ok=True)
+                continue
+            done.add(str(frame["cell"].iloc[0]))
+        return done
+
+    def write_cell(self, cell_id: str, steps: pd.DataFrame, summary: dict[str, Any], matrix_hash: str) -> None:
+        """Write a cell's shards: steps first, summary last (the summary marks it done)."""
+        stem = shard_name(cell_id)
+        write_parquet(self.shards / f"{stem}.steps.parquet", steps, matrix_hash, cell_id)
+        frame = schema.conform(pd.DataFrame([summary]), schema.SUMMARY_COLUMNS)
+        write_parquet(self.shards / f"{stem}.summary.parquet", frame, matrix_hash, cell_id)
+
+    def consolidate(self, matrix_hash: str) -> tuple[pd.DataFrame, pd.DataFrame]:
+        """Gather the shards into the sorted run tables (written atomically)."""
+        summaries = [
+            read_parquet(p, schema.SUMMARY_COLUMNS, matrix_hash)
+            for p in sorted(self.shards.glob("*.summary.parquet"))
+        ]
+        steps = [
+            read_parquet(p, schema.STEP_COLUMNS, matrix_hash) for p in sorted(self.shards.glob("*.steps.parquet"))
+        ]
+        summary = pd.concat(summaries, ignore_index=True) if summaries else _empty(schema.SUMMARY_COLUMNS)
+        step_table = pd.concat(steps, ignore_index=True) if steps else _empty(schema.STEP_COLUMNS)
+        summary = summary.sort_values(list(schema.SUMMARY_SORT), kind="stable").reset_index(drop=True)
+        step_table = step_table.sort_values(list(schema.STEP_SORT), kind="stable").reset_index(drop=True)
+        write_parquet(self.path / STEPS, step_table, matrix_hash)
+        write_parquet(self.path / SUMMARY, summary, matrix_hash)
+        atomic_write_bytes(self.path / SUMMARY_CSV, summary.to_csv(index=False).encode())
+        return step_table, summary
+
+
+def _empty(columns: tuple[schema.Column, ...]) -> pd.DataFrame:
+    return schema.conform(pd.DataFrame({c.name: [] for c in columns}), columns)
+
+
+def load_run(path: str | Path) -> tuple[dict[str, Any], pd.DataFrame]:
+    """meta.json and the summary table of a finished run, checked.
+
+    Raises
+    ------
+    ConfigError
+        Naming the file that is missing, unreadable or foreign.
+    """
+    directory = RunDirectory(Path(path))
+    if not directory.path.is_dir():
+        raise ConfigError(f"{directory.path}: not a directory")
+    meta = directory.read_meta()
+    if meta is None:
+        raise ConfigError(f"{directory.path / META}: missing; not an ndqp run directory")
+    summary = read_parquet(directory.path / SUMMARY, schema.SUMMARY_COLUMNS, meta.get("matrix_hash"))
+    return meta, summary
+
+
+def load_steps(path: str | Path, meta: dict[str, Any]) -> pd.DataFrame:
+    """The steps table of a run, checked against its meta.json."""
+    return read_parquet(Path(path) / STEPS, schema.STEP_COLUMNS, meta.get("matrix_hash"))
