@@ -46,7 +46,11 @@ def _list_solvers() -> None:
         if row.available:
             state = row.version
         else:
-            state = f"not installed: pip install 'ndqp-bench[{row.extra}]'" if row.extra else row.missing
+            state = (
+                f"not installed: pip install 'ndqp-bench[{row.extra}]'"
+                if row.extra
+                else row.missing
+            )
         click.echo(f"  {row.name:<{width}}  {row.kind:<17}  {state:<10}  {row.description}")
 
 
@@ -85,6 +89,8 @@ def _split(value: str | None) -> list[str] | None:
               help="Parallel workers.")  # fmt: skip
 @click.option("--executor", default="process", show_default=True, help="serial, process or dask.")
 @click.option("--scheduler", default=None, help="Dask scheduler address (default: a LocalCluster).")
+@click.option("--connect-timeout", type=float, default=10.0, show_default=True,
+              help="Seconds to wait for a Dask scheduler.")  # fmt: skip
 @click.option("--resume", is_flag=True, help="Complete a run in --out, skipping finished cells.")
 @click.option("--solvers", "solver_filter", default=None, help="Comma-separated solver labels.")
 @click.option("--schemes", "scheme_filter", default=None, help="Comma-separated scheme names.")
@@ -93,7 +99,7 @@ def _split(value: str | None) -> list[str] | None:
 @click.option("--duration", type=float, default=None, help="Override the task duration [s].")
 @click.option("--period", type=float, default=None, help="Override the control period [s].")
 @click.option("--quiet", is_flag=True, help="No progress line.")
-def run_command(matrix, out, jobs, executor, scheduler, resume, solver_filter, scheme_filter,
+def run_command(matrix, out, jobs, executor, scheduler, connect_timeout, resume, solver_filter, scheme_filter,
                 noise_filter, mode_filter, duration, period, quiet) -> None:  # fmt: skip
     """Run a benchmark MATRIX (a shipped name or a TOML file; default: paper)."""
     from bench import run as runner
@@ -106,18 +112,26 @@ def run_command(matrix, out, jobs, executor, scheduler, resume, solver_filter, s
     try:
         report = runner.run(
             chosen, out, executor=executor, jobs=jobs, scheduler=scheduler, resume=resume,
-            progress=None if quiet else sys.stderr,
+            progress=None if quiet else sys.stderr, connect_timeout=connect_timeout,
         )  # fmt: skip
     except KeyboardInterrupt:
-        click.echo(f"\nndqp: interrupted; finished cells are kept in {out}. Resume with:\n  {resume_hint}", err=True)
+        click.echo(
+            f"\nndqp: interrupted; finished cells are kept in {out}. Resume with:\n  {resume_hint}",
+            err=True,
+        )
         sys.exit(130)
     cells = len(report.ran) + len(report.skipped)
-    click.echo(f"{cells} cells in {report.directory} ({len(report.ran)} run now, {len(report.skipped)} resumed)")
+    click.echo(
+        f"{cells} cells in {report.directory} ({len(report.ran)} run now, {len(report.skipped)} resumed)"
+    )
     click.echo(f"summary: {report.directory / 'summary.csv'}")
     if report.lost:
         for cell, reason in sorted(report.lost.items()):
             click.echo(f"ndqp: lost cell {cell}: {reason}", err=True)
-        click.echo(f"ndqp: {len(report.lost)} cells were lost; complete the run with:\n  {resume_hint}", err=True)
+        click.echo(
+            f"ndqp: {len(report.lost)} cells were lost; complete the run with:\n  {resume_hint}",
+            err=True,
+        )
         sys.exit(1)
 
 
@@ -143,7 +157,9 @@ def show_command(directory: str) -> None:
     meta, summary = load_run(directory)
     click.echo(f"{meta.get('matrix_name')} (hash {meta.get('matrix_hash')}), started {meta.get('started')}, "
                f"complete: {meta.get('complete')}")  # fmt: skip
-    with pd.option_context("display.width", 250, "display.max_colwidth", 90, "display.max_rows", None):
+    with pd.option_context(
+        "display.width", 250, "display.max_colwidth", 90, "display.max_rows", None
+    ):
         click.echo(summary[_SHOW_COLUMNS].to_string(index=False, float_format=lambda v: f"{v:.3g}"))
 
 

@@ -33,7 +33,9 @@ class LostJob(Exception):
 
 
 @contextmanager
-def executor(kind: str, jobs: int, scheduler: str | None = None, timeout: float = 10.0) -> Iterator[Callable]:
+def executor(
+    kind: str, jobs: int, scheduler: str | None = None, timeout: float = 10.0
+) -> Iterator[Callable]:
     """A ``submit_all(jobs) -> iterator of (job, outputs | exception)`` for ``kind``."""
     if kind not in EXECUTORS:
         raise ConfigError(f"unknown executor {kind!r}; valid executors: {', '.join(EXECUTORS)}")
@@ -80,12 +82,16 @@ def _dask_client(jobs: int, scheduler: str | None, timeout: float):
     try:
         from dask.distributed import Client, LocalCluster
     except ImportError:
-        raise ConfigError("the dask executor needs dask.distributed: pip install 'ndqp-bench[dask]'") from None
+        raise ConfigError(
+            "the dask executor needs dask.distributed: pip install 'ndqp-bench[dask]'"
+        ) from None
     if scheduler:
         try:
             client = Client(scheduler, timeout=f"{timeout}s")
         except (OSError, TimeoutError) as exc:
-            raise ConfigError(f"--scheduler {scheduler}: cannot reach a Dask scheduler within {timeout:g} s ({exc})") from None
+            raise ConfigError(
+                f"--scheduler {scheduler}: cannot reach a Dask scheduler within {timeout:g} s ({exc})"
+            ) from None
         with client:
             yield client
     else:

@@ -225,7 +225,10 @@ class Matrix:
         ):
             for item in wanted or []:
                 if item not in valid:
-                    errors.add(flag, f"{item!r} is not in this matrix{_suggest(item, valid)}; it has: {', '.join(valid)}")
+                    errors.add(
+                        flag,
+                        f"{item!r} is not in this matrix{_suggest(item, valid)}; it has: {', '.join(valid)}",
+                    )
         for flag, value in (("--duration", duration), ("--period", period)):
             if value is not None and not (math.isfinite(value) and value > 0):
                 errors.add(flag, f"must be a positive number of seconds, got {value}")
@@ -236,10 +239,15 @@ class Matrix:
             and (not modes or s.mode in modes)
         ]  # fmt: skip
         scenarios = [
-            replace(s, duration=duration or s.duration, period=period or s.period) for s in scenarios
+            replace(s, duration=duration or s.duration, period=period or s.period)
+            for s in scenarios
         ]
-        for s in scenarios:
-            _check_timing(errors, f"scenario {s.id}", s.period, s.duration)
+        for pair in sorted({(s.period, s.duration) for s in scenarios}):
+            if pair[0] > pair[1]:
+                errors.add(
+                    "--period/--duration",
+                    f"period {pair[0]} s is longer than the duration {pair[1]} s",
+                )
         errors.raise_if_any()
         chosen = [s for s in self.solvers if not solvers or s.label in solvers]
         if not scenarios or not chosen:
@@ -270,7 +278,10 @@ def _suggest(word: str, valid) -> str:
 def _check_keys(errors: _Errors, where: str, table: dict, valid: set[str]) -> None:
     for key in table:
         if key not in valid:
-            errors.add(f"{where}.{key}" if where else key, f"unknown key{_suggest(key, valid)}; valid keys: {', '.join(sorted(valid))}")
+            errors.add(
+                f"{where}.{key}" if where else key,
+                f"unknown key{_suggest(key, valid)}; valid keys: {', '.join(sorted(valid))}",
+            )
 
 
 def _number(errors: _Errors, key: str, value: Any, kind: type) -> Any:
@@ -337,7 +348,7 @@ def _parse_solvers(errors: _Errors, document: dict) -> list[SolverSpec]:
         name = table.get("name")
         if name == "*":  # every available solver not listed, with its defaults
             if set(table) != {"name"}:
-                errors.add(key, "name = \"*\" takes no other key")
+                errors.add(key, 'name = "*" takes no other key')
             specs.extend(SolverSpec(n, n) for n in solver_registry.available() if n not in listed)
             continue
         if not isinstance(name, str):
@@ -366,7 +377,9 @@ def _parse_noises(errors: _Errors, key: str, raw: Any) -> list[tuple[str, float,
     if raw is None:
         return [("none", 0.0, "rate")]
     if not isinstance(raw, list) or not all(isinstance(n, dict) for n in raw) or not raw:
-        errors.add(key, "must be a non-empty array of tables like { kind = \"harmonic\", scale = 1.5 }")
+        errors.add(
+            key, 'must be a non-empty array of tables like { kind = "harmonic", scale = 1.5 }'
+        )
         return []
     out = []
     for j, table in enumerate(raw):
@@ -374,7 +387,9 @@ def _parse_noises(errors: _Errors, key: str, raw: Any) -> list[tuple[str, float,
         _check_keys(errors, where, table, _NOISE_KEYS)
         kind = table.get("kind")
         if not isinstance(kind, str):
-            errors.add(f"{where}.kind", f"is required; valid kinds: {', '.join(noise_registry.names())}")
+            errors.add(
+                f"{where}.kind", f"is required; valid kinds: {', '.join(noise_registry.names())}"
+            )
             continue
         scale = table.get("scale")
         if scale is not None:
@@ -391,21 +406,30 @@ def _parse_noises(errors: _Errors, key: str, raw: Any) -> list[tuple[str, float,
     return out
 
 
-def _parse_scenario(errors: _Errors, i: int, table: dict, defaults: dict[str, Any]) -> list[Scenario]:
+def _parse_scenario(
+    errors: _Errors, i: int, table: dict, defaults: dict[str, Any]
+) -> list[Scenario]:
     key = f"scenarios[{i}]"
     _check_keys(errors, key, table, _SCENARIO_KEYS)
     names = {}
     for field_name, registry in (("scheme", schemes), ("robot", robots), ("path", paths)):
         value = table.get(field_name)
         if not isinstance(value, str):
-            errors.add(f"{key}.{field_name}", f"is required; valid names: {', '.join(registry.names())}")
+            errors.add(
+                f"{key}.{field_name}", f"is required; valid names: {', '.join(registry.names())}"
+            )
             return []
         if value not in registry.names():
-            errors.add(f"{key}.{field_name}", f"unknown {field_name} {value!r}{_suggest(value, registry.names())}; valid names: {', '.join(registry.names())}")
+            valid = registry.names()
+            errors.add(
+                f"{key}.{field_name}",
+                f"unknown {field_name} {value!r}{_suggest(value, valid)}; valid names: {', '.join(valid)}",
+            )
             return []
         names[field_name] = value
     settings = _settings(errors, key, table, defaults)
-    _check_timing(errors, key, settings["period"], settings["duration"])
+    if "period" in table or "duration" in table:  # else settings' check covers it
+        _check_timing(errors, key, settings["period"], settings["duration"])
     gains = _finite_params(errors, f"{key}.gains", table.get("gains", {}))
     size = table.get("path_size")
     if size is not None:
@@ -416,7 +440,10 @@ def _parse_scenario(errors: _Errors, i: int, table: dict, defaults: dict[str, An
         modes = []
     for mode in modes:
         if mode not in MODES:
-            errors.add(f"{key}.modes", f"unknown mode {mode!r}{_suggest(str(mode), MODES)}; valid modes: {', '.join(MODES)}")
+            errors.add(
+                f"{key}.modes",
+                f"unknown mode {mode!r}{_suggest(str(mode), MODES)}; valid modes: {', '.join(MODES)}",
+            )
     noises = _parse_noises(errors, f"{key}.noises", table.get("noises"))
 
     # Build the problem once: the constructors check gains, sizes and q0 themselves.
@@ -426,7 +453,9 @@ def _parse_scenario(errors: _Errors, i: int, table: dict, defaults: dict[str, An
         if q0 is not None:
             q0 = np.asarray(q0, dtype=float)
             if q0.shape != (robot.n,) or not np.all(np.isfinite(q0)):
-                errors.add(f"{key}.q0", f"must be {robot.n} finite joint angles [rad] for {robot.name}")
+                errors.add(
+                    f"{key}.q0", f"must be {robot.n} finite joint angles [rad] for {robot.name}"
+                )
                 return []
             q0 = tuple(float(v) for v in q0)
         path = paths.load(names["path"], duration=max(settings["duration"], 1e-9), size=size,
@@ -442,11 +471,21 @@ def _parse_scenario(errors: _Errors, i: int, table: dict, defaults: dict[str, An
         return []
     return [
         Scenario(
-            name=prefix, scheme=names["scheme"], robot=names["robot"], path=names["path"],
-            gains=gains, path_size=size, q0=q0, noise=kind, scale=scale, channel=channel,
-            mode=mode, **settings,
-        )  # fmt: skip
-        for mode in modes if mode in MODES
+            name=prefix,
+            scheme=names["scheme"],
+            robot=names["robot"],
+            path=names["path"],
+            gains=gains,
+            path_size=size,
+            q0=q0,
+            noise=kind,
+            scale=scale,
+            channel=channel,
+            mode=mode,
+            **settings,
+        )
+        for mode in modes
+        if mode in MODES
         for kind, scale, channel in noises
     ]
 
@@ -466,12 +505,17 @@ def parse(document: dict, source: str = "<matrix>") -> Matrix:
         errors.add("settings", "must be a table")
         settings_table = {}
     _check_keys(errors, "settings", settings_table, set(_SETTINGS))
-    defaults = _settings(errors, "settings", settings_table, {k: d for k, (_, d) in _SETTINGS.items()})
+    defaults = _settings(
+        errors, "settings", settings_table, {k: d for k, (_, d) in _SETTINGS.items()}
+    )
+    _check_timing(errors, "settings", defaults["period"], defaults["duration"])
     raw = document.get("scenarios", [])
     if not isinstance(raw, list) or not all(isinstance(s, dict) for s in raw):
         errors.add("scenarios", "must be an array of tables ([[scenarios]])")
         raw = []
-    scenarios = [s for i, table in enumerate(raw) for s in _parse_scenario(errors, i, table, defaults)]
+    scenarios = [
+        s for i, table in enumerate(raw) for s in _parse_scenario(errors, i, table, defaults)
+    ]
     specs = _parse_solvers(errors, document)
     if not raw:
         errors.add("scenarios", "the matrix has no scenario")
@@ -484,7 +528,9 @@ def parse(document: dict, source: str = "<matrix>") -> Matrix:
     if not isinstance(name, str):
         errors.add("name", "must be a string")
     errors.raise_if_any()
-    return Matrix(name, str(document.get("description", "")), source, tuple(scenarios), tuple(specs))
+    return Matrix(
+        name, str(document.get("description", "")), source, tuple(scenarios), tuple(specs)
+    )
 
 
 def load(name_or_path: str | Path) -> Matrix:
@@ -495,7 +541,9 @@ def load(name_or_path: str | Path) -> Matrix:
         candidate = shipped
     if not candidate.is_file():
         valid = ", ".join(shipped_names())
-        raise ConfigError(f"matrix {str(name_or_path)!r} not found: give a TOML file or one of: {valid}")
+        raise ConfigError(
+            f"matrix {str(name_or_path)!r} not found: give a TOML file or one of: {valid}"
+        )
     try:
         document = tomllib.loads(candidate.read_text(encoding="utf-8"))
     except UnicodeDecodeError:

@@ -68,7 +68,10 @@ def collect(matrix, executor: str, jobs: int) -> dict[str, Any]:
         "cpu_count": os.cpu_count(),
         "git_commit": git_commit(),
         "distributions": {name: package_version(name) for name in _DISTRIBUTIONS},
-        "solvers": {name: {"kind": solvers.info(name)[0].kind, "version": solvers.info(name)[0].version} for name in used},
+        "solvers": {
+            name: {"kind": solvers.info(name)[0].kind, "version": solvers.info(name)[0].version}
+            for name in used
+        },
         "matrix_name": matrix.name,
         "matrix_source": matrix.source,
         "matrix_hash": matrix.hash,

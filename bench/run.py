@@ -84,7 +84,7 @@ class Progress:
 def _clock(seconds: float) -> str:
     if seconds != seconds:  # NaN
         return "?"
-    minutes, secs = divmod(int(round(seconds)), 60)
+    minutes, secs = divmod(round(seconds), 60)
     return f"{minutes}:{secs:02d}"
 
 
@@ -96,6 +96,7 @@ def run(
     scheduler: str | None = None,
     resume: bool = False,
     progress: TextIO | None = sys.stderr,
+    connect_timeout: float = 10.0,
 ) -> RunReport:
     """Run every unfinished cell of ``matrix`` into ``out`` and consolidate the tables.
 
@@ -110,7 +111,9 @@ def run(
     if executor not in executors.EXECUTORS:
         from problems.errors import ConfigError
 
-        raise ConfigError(f"unknown executor {executor!r}; valid executors: {', '.join(executors.EXECUTORS)}")
+        raise ConfigError(
+            f"unknown executor {executor!r}; valid executors: {', '.join(executors.EXECUTORS)}"
+        )
     directory = RunDirectory(Path(out))
     matrix_hash = matrix.hash
     done = directory.open(matrix_hash, matrix.name, resume)
@@ -135,14 +138,14 @@ def run(
 
     # The executor is started before anything is written: an unreachable scheduler
     # leaves no run directory behind.
-    with executors.executor(executor, jobs, scheduler) as submit_all:
+    with executors.executor(executor, jobs, scheduler, connect_timeout) as submit_all:
         meta = (directory.read_meta() if done else None) or run_meta.collect(matrix, executor, jobs)
         meta.update(executor=executor, jobs=jobs, complete=False, resumed=bool(done), finished=None)
         directory.path.mkdir(parents=True, exist_ok=True)
         directory.write_meta(meta)
         lost_jobs = one_pass(submit_all, pending)
     if lost_jobs:  # a dead worker breaks its pool: one more try in a fresh one
-        with executors.executor(executor, jobs, scheduler) as submit_all:
+        with executors.executor(executor, jobs, scheduler, connect_timeout) as submit_all:
             one_pass(submit_all, lost_jobs)
     report.steps, report.summary = directory.consolidate(matrix_hash)
     meta.update(finished=run_meta.now(), complete=report.complete, lost_cells=sorted(report.lost))

@@ -51,7 +51,10 @@ def _build(scenario: Scenario) -> _Problem:
     robot = robots.load(scenario.robot)
     q0 = np.array(scenario.q0) if scenario.q0 is not None else robot.q0.copy()
     path = paths.load(
-        scenario.path, duration=scenario.duration, size=scenario.path_size, origin=robot.position(q0)
+        scenario.path,
+        duration=scenario.duration,
+        size=scenario.path_size,
+        origin=robot.position(q0),
     )
     scheme = schemes.load(scenario.scheme, robot, path, q_ref=q0, **scenario.gains)
     signal = noise_registry.load(
@@ -67,7 +70,9 @@ class _Recorder:
     def __init__(self, cell: Cell, solver_kind: str) -> None:
         self.cell = cell
         self.kind = solver_kind
-        self.rows: dict[str, list] = {c.name: [] for c in schema.STEP_COLUMNS if c.name not in schema.KEY_NAMES}
+        self.rows: dict[str, list] = {
+            c.name: [] for c in schema.STEP_COLUMNS if c.name not in schema.KEY_NAMES
+        }
         self.wall_start = time.perf_counter()
 
     def add(self, **values: Any) -> None:
@@ -86,7 +91,11 @@ class _Recorder:
         keep.iloc[-1] = True  # always keep the last step
         keep |= frame["status"] != "ok"  # and every failure
         thinned = frame.loc[keep].reset_index(drop=True)
-        for name, value in {"cell": cell.id, "solver": cell.solver.label, **scenario.keys()}.items():
+        for name, value in {
+            "cell": cell.id,
+            "solver": cell.solver.label,
+            **scenario.keys(),
+        }.items():
             thinned[name] = value
         return CellOutput(cell.id, schema.conform(thinned, schema.STEP_COLUMNS), summary)
 
@@ -217,7 +226,10 @@ def _lockstep(job: Job) -> list[CellOutput]:
     for spec in job.solvers:
         _warm_up(spec, problem, scenario)
     chosen = [(spec, _new_solver(spec)) for spec in job.solvers]
-    recorders = [_Recorder(Cell(scenario, spec), solver_registry.info(spec.name)[0].kind) for spec, _ in chosen]
+    recorders = [
+        _Recorder(Cell(scenario, spec), solver_registry.info(spec.name)[0].kind)
+        for spec, _ in chosen
+    ]
     robot, scheme, h = problem.robot, problem.scheme, scenario.period
     q, dq = problem.q0.copy(), np.zeros(robot.n)
     for k in range(scenario.steps):

@@ -43,7 +43,9 @@ STEP_COLUMNS = (
     Column("step", "int64", "", "control step index k"),
     Column("t", "float64", "s", "time t_k = k h"),
     Column("solve_s", "float64", "s", "wall time of the solve call alone", timing=True),
-    Column("backend_solve_s", "float64", "s", "the solver's own solve time, NaN if none", timing=True),
+    Column(
+        "backend_solve_s", "float64", "s", "the solver's own solve time, NaN if none", timing=True
+    ),
     Column("iterations", "float64", "", "iterations or sub-steps, NaN if unknown"),
     Column("x_err", "float64", "x units", "||x - x*||, x* exact on the noise-free step"),
     Column("residual", "float64", "", "||A Y - Z|| on the noise-free step (paper's residual)"),
@@ -60,7 +62,9 @@ STEP_COLUMNS = (
     Column("q", "list", "rad", "joint angles at t_k"),
     Column("dq", "list", "rad/s", "joint velocities at t_k"),
     Column("ddq", "list", "rad/s^2", "joint accelerations over [t_k, t_k+1]"),
-    Column("x", "list", "x units", "the solver's x (dq for velocity schemes, ddq for acceleration)"),
+    Column(
+        "x", "list", "x units", "the solver's x (dq for velocity schemes, ddq for acceleration)"
+    ),
 )
 
 SUMMARY_COLUMNS = (
@@ -120,14 +124,18 @@ def check(frame: pd.DataFrame, columns: tuple[Column, ...], source: str) -> pd.D
     if list(frame.columns) != names:
         extra = sorted(set(frame.columns) - set(names))
         missing = [name for name in names if name not in frame.columns]
-        raise ConfigError(f"{source}: not an ndqp table (missing columns {missing}, unexpected {extra})")
+        raise ConfigError(
+            f"{source}: not an ndqp table (missing columns {missing}, unexpected {extra})"
+        )
     for column in columns:
         series = frame[column.name]
         if column.dtype == "list":
             if len(series) and not isinstance(series.iloc[0], np.ndarray | list):
                 raise ConfigError(f"{source}: column {column.name!r} should hold lists")
         elif str(series.dtype) != column.dtype and not _compatible(series.dtype, column.dtype):
-            raise ConfigError(f"{source}: column {column.name!r} has dtype {series.dtype}, expected {column.dtype}")
+            raise ConfigError(
+                f"{source}: column {column.name!r} has dtype {series.dtype}, expected {column.dtype}"
+            )
     return frame
 
 
@@ -142,5 +150,7 @@ def describe(columns: tuple[Column, ...]) -> str:
     lines = ["| column | dtype | unit | meaning |", "| --- | --- | --- | --- |"]
     for column in columns:
         suffix = " (timing)" if column.timing else ""
-        lines.append(f"| {column.name} | {column.dtype} | {column.unit} | {column.description}{suffix} |")
+        lines.append(
+            f"| {column.name} | {column.dtype} | {column.unit} | {column.description}{suffix} |"
+        )
     return "\n".join(lines)

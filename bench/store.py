@@ -72,7 +72,9 @@ def write_parquet(path: Path, frame: pd.DataFrame, matrix_hash: str, cell: str =
     atomic_write_bytes(path, sink.getvalue().to_pybytes())
 
 
-def read_parquet(path: Path, columns: tuple[schema.Column, ...], matrix_hash: str | None) -> pd.DataFrame:
+def read_parquet(
+    path: Path, columns: tuple[schema.Column, ...], matrix_hash: str | None
+) -> pd.DataFrame:
     """Read a table and check its schema and (when given) its matrix hash."""
     try:
         table = pq.read_table(path)
@@ -82,7 +84,9 @@ def read_parquet(path: Path, columns: tuple[schema.Column, ...], matrix_hash: st
         raise ConfigError(f"{path}: unreadable or truncated Parquet ({exc})") from None
     found = (table.schema.metadata or {}).get(_HASH_KEY, b"").decode()
     if matrix_hash is not None and found != matrix_hash:
-        raise ConfigError(f"{path}: belongs to another run (matrix hash {found or 'none'}, expected {matrix_hash})")
+        raise ConfigError(
+            f"{path}: belongs to another run (matrix hash {found or 'none'}, expected {matrix_hash})"
+        )
     frame = table.to_pandas()
     for column in columns:
         if column.dtype == "string" and column.name in frame:
@@ -133,7 +137,9 @@ class RunDirectory:
         meta = self.read_meta() if self.path.is_dir() else None
         if meta is None:
             if self.path.is_dir() and any(self.path.iterdir()):
-                raise ConfigError(f"--out {self.path}: not empty and holds no ndqp run; choose another directory")
+                raise ConfigError(
+                    f"--out {self.path}: not empty and holds no ndqp run; choose another directory"
+                )
             return set()
         if meta.get("matrix_hash") != matrix_hash:
             raise ConfigError(
@@ -170,7 +176,9 @@ class RunDirectory:
             done.add(str(frame["cell"].iloc[0]))
         return done
 
-    def write_cell(self, cell_id: str, steps: pd.DataFrame, summary: dict[str, Any], matrix_hash: str) -> None:
+    def write_cell(
+        self, cell_id: str, steps: pd.DataFrame, summary: dict[str, Any], matrix_hash: str
+    ) -> None:
         """Write a cell's shards: steps first, summary last (the summary marks it done)."""
         stem = shard_name(cell_id)
         write_parquet(self.shards / f"{stem}.steps.parquet", steps, matrix_hash, cell_id)
@@ -184,12 +192,19 @@ class RunDirectory:
             for p in sorted(self.shards.glob("*.summary.parquet"))
         ]
         steps = [
-            read_parquet(p, schema.STEP_COLUMNS, matrix_hash) for p in sorted(self.shards.glob("*.steps.parquet"))
+            read_parquet(p, schema.STEP_COLUMNS, matrix_hash)
+            for p in sorted(self.shards.glob("*.steps.parquet"))
         ]
-        summary = pd.concat(summaries, ignore_index=True) if summaries else _empty(schema.SUMMARY_COLUMNS)
+        summary = (
+            pd.concat(summaries, ignore_index=True) if summaries else _empty(schema.SUMMARY_COLUMNS)
+        )
         step_table = pd.concat(steps, ignore_index=True) if steps else _empty(schema.STEP_COLUMNS)
-        summary = summary.sort_values(list(schema.SUMMARY_SORT), kind="stable").reset_index(drop=True)
-        step_table = step_table.sort_values(list(schema.STEP_SORT), kind="stable").reset_index(drop=True)
+        summary = summary.sort_values(list(schema.SUMMARY_SORT), kind="stable").reset_index(
+            drop=True
+        )
+        step_table = step_table.sort_values(list(schema.STEP_SORT), kind="stable").reset_index(
+            drop=True
+        )
         write_parquet(self.path / STEPS, step_table, matrix_hash)
         write_parquet(self.path / SUMMARY, summary, matrix_hash)
         atomic_write_bytes(self.path / SUMMARY_CSV, summary.to_csv(index=False).encode())
@@ -214,7 +229,9 @@ def load_run(path: str | Path) -> tuple[dict[str, Any], pd.DataFrame]:
     meta = directory.read_meta()
     if meta is None:
         raise ConfigError(f"{directory.path / META}: missing; not an ndqp run directory")
-    summary = read_parquet(directory.path / SUMMARY, schema.SUMMARY_COLUMNS, meta.get("matrix_hash"))
+    summary = read_parquet(
+        directory.path / SUMMARY, schema.SUMMARY_COLUMNS, meta.get("matrix_hash")
+    )
     return meta, summary
 
 

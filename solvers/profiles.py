@@ -2,6 +2,8 @@
 
 * ``default``: each backend's own defaults (what a user gets out of the box).
 * ``high``: tolerances of 1e-9 (primal, dual, gap) wherever the backend has them.
+
+Settings in :data:`ALWAYS` apply to both profiles.
 """
 
 from __future__ import annotations
@@ -13,6 +15,10 @@ from problems.errors import ConfigError
 PROFILES = ("default", "high")
 
 _EPS = 1e-9
+
+#: Settings of every profile. OSQP's default picks its rho-update interval from a timing
+#: of its setup, which makes results vary from run to run; a fixed interval does not.
+ALWAYS: dict[str, dict[str, Any]] = {"osqp": {"adaptive_rho_interval": 25}}
 
 #: backend -> profile -> settings passed to that backend (qpsolvers forwards them as is).
 SETTINGS: dict[str, dict[str, dict[str, Any]]] = {
@@ -37,4 +43,4 @@ def settings(backend: str, profile: str) -> dict[str, Any]:
         raise ConfigError(
             f"unknown accuracy profile {profile!r}; valid profiles: {', '.join(PROFILES)}"
         )
-    return dict(SETTINGS.get(backend, {}).get(profile, {}))
+    return ALWAYS.get(backend, {}) | SETTINGS.get(backend, {}).get(profile, {})

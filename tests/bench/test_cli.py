@@ -49,3 +49,49 @@ def test_list_solvers_shows_kind_and_version():
     import osqp
 
     assert osqp.__version__ in lines["osqp"]
+
+
+def _ndqp(*args, cwd=None):
+    return subprocess.run(
+        [sys.executable, "-m", "bench.cli", *args],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        timeout=300,
+    )
+
+
+def test_run_and_show(tmp_path):
+    out = tmp_path / "run"
+    done = _ndqp("run", "quick", "--out", str(out), "--executor", "serial", "--solvers", "exact,ie-rnn",
+                 "--modes", "lockstep", "--quiet")  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert (out / "summary.csv").is_file() and (out / "steps.parquet").is_file()
+    shown = _ndqp("show", str(out))
+    assert shown.returncode == 0
+    assert "lockstep/ie-rnn" in shown.stdout and "solve_us_median" in shown.stdout
+    again = _ndqp("run", "quick", "--out", str(out), "--executor", "serial", "--solvers", "exact,ie-rnn",
+                  "--modes", "lockstep", "--quiet", "--resume")  # fmt: skip
+    assert again.returncode == 0 and "0 run now, 8 resumed" in again.stdout
+
+
+def test_run_user_errors_are_one_line_and_create_nothing(tmp_path):
+    a_file = tmp_path / "file.txt"
+    a_file.write_text("keep me")
+    cases = [
+        (["run", str(tmp_path / "missing.toml"), "--out", str(tmp_path / "a")], "not found"),
+        (["run", "quick", "--out", str(a_file)], "is a file"),
+        (
+            ["run", "quick", "--out", str(tmp_path / "b"), "--executor", "threads"],
+            "unknown executor",
+        ),
+        (["run", "quick", "--out", str(tmp_path / "c"), "--jobs", "0"], "--jobs"),
+        (["run", "quick", "--out", str(tmp_path / "d"), "--period", "-1"], "--period"),
+        (["show", str(tmp_path / "nothing")], "not a directory"),
+    ]
+    for args, message in cases:
+        done = _ndqp(*args)
+        assert done.returncode == 2, (args, done.stderr)
+        assert "Traceback" not in done.stderr and message in done.stderr, done.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file.txt"]
+    assert a_file.read_text() == "keep me"

@@ -1,0 +1,40 @@
+"""Helpers to compare run tables."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from bench import schema
+
+#: Solvers whose results vary in the last bits from run to run, even in one process with
+#: the same inputs (measured: ProxQP's dense backend, up to 3e-14 relative; most likely
+#: Eigen's vectorised paths depending on where its buffers land in memory).
+LAST_BITS = ("proxqp",)
+
+
+def assert_tables_equal(left: pd.DataFrame, right: pd.DataFrame, columns) -> None:
+    """Equal apart from the timing columns: bit for bit, except the rows of the solvers
+    in LAST_BITS, whose floats are compared to 1e-10 relative."""
+    skip = set(schema.timing_columns(columns))
+    assert list(left.columns) == list(right.columns)
+    assert len(left) == len(right)
+    assert list(left["cell"]) == list(right["cell"])
+    loose = left["solver"].astype(str).str.contains("|".join(LAST_BITS)).to_numpy()
+    for column in columns:
+        if column.name in skip:
+            continue
+        a, b = left[column.name], right[column.name]
+        if column.dtype == "list":
+            for u, v, near in zip(a, b, loose, strict=True):
+                if near:
+                    np.testing.assert_allclose(u, v, rtol=1e-10, atol=1e-12, err_msg=column.name)
+                else:
+                    np.testing.assert_array_equal(u, v, err_msg=column.name)
+        elif column.dtype == "float64":
+            pd.testing.assert_series_equal(a[~loose], b[~loose], check_names=True, obj=column.name)
+            np.testing.assert_allclose(
+                a[loose], b[loose], rtol=1e-10, atol=1e-12, err_msg=column.name
+            )
+        else:
+            pd.testing.assert_series_equal(a, b, check_names=True, obj=column.name)

@@ -1,0 +1,158 @@
+"""Matrix validation: every problem reported at once, with file and key; nothing runs."""
+
+from __future__ import annotations
+
+import copy
+import tomllib
+
+import pytest
+
+from bench import matrix
+from problems.errors import ConfigError
+
+BASE = {
+    "name": "t",
+    "settings": {"period": 0.001, "duration": 0.05},
+    "scenarios": [
+        {
+            "scheme": "repetitive-motion",
+            "robot": "jaco2",
+            "path": "starfish",
+            "noises": [{"kind": "harmonic", "scale": 1.5, "channel": "rate"}],
+        },
+    ],
+    "solvers": [{"name": "exact"}, {"name": "ie-rnn", "params": {"nu1": 500.0}}],
+}
+
+
+def with_change(path: tuple, value) -> dict:
+    document = copy.deepcopy(BASE)
+    target = document
+    for key in path[:-1]:
+        target = target[key]
+    target[path[-1]] = value
+    return document
+
+
+@pytest.mark.parametrize("name", matrix.shipped_names())
+def test_shipped_matrices_validate(name):
+    loaded = matrix.load(name)
+    assert loaded.cells and len({c.id for c in loaded.cells}) == len(loaded.cells)
+
+
+def test_paper_matrix_is_the_papers_setting():
+    paper = matrix.load("paper")
+    rm = [s for s in paper.scenarios if s.scheme == "repetitive-motion"]
+    ht = [s for s in paper.scenarios if s.scheme == "hybrid-torque"]
+    assert {(s.robot, s.path) for s in rm} == {("jaco2", "starfish")}
+    assert {(s.robot, s.path) for s in ht} == {("jaco2-exp2", "butterfly")}
+    assert all(s.period == 0.001 and s.duration == 8.0 for s in paper.scenarios)
+    assert all(s.gains["kappa"] == 6.0 for s in rm)
+    harmonic = [s for s in paper.scenarios if s.noise == "harmonic"]
+    assert harmonic and all(s.scale == 1.5 and s.channel == "rate" for s in harmonic)
+    assert {s.noise for s in paper.scenarios} == {
+        "harmonic", "none", "constant", "linear", "random-uniform", "random-gaussian",
+    }  # fmt: skip
+    labels = {s.label for s in paper.solvers}
+    assert {"ie-rnn", "z-rnn", "exact", "osqp", "proxqp", "clarabel", "qpsolvers:osqp",
+            "qpsolvers:proxqp", "qpsolvers:clarabel"} == labels  # fmt: skip
+    ie = next(s for s in paper.solvers if s.label == "ie-rnn")
+    assert ie.params["nu1"] == 500.0 and ie.params["nu2"] == 2500.0 and ie.y0 is None
+
+
+def test_expansion_and_ids():
+    loaded = matrix.parse(with_change(("scenarios", 0, "modes"), ["closed-loop", "lockstep"]))
+    assert len(loaded.scenarios) == 2 and len(loaded.cells) == 4
+    assert (
+        loaded.cells[0].id == "repetitive-motion/jaco2/starfish/harmonicx1.5-rate/closed-loop/exact"
+    )
+    jobs = loaded.jobs()
+    # closed loop: one job per cell; lockstep: one job for all solvers of the scenario
+    assert sorted(len(j.solvers) for j in jobs) == [1, 1, 2]
+
+
+def test_hash_depends_on_content():
+    a = matrix.parse(BASE)
+    b = matrix.parse(with_change(("settings", "duration"), 0.06))
+    assert a.hash == matrix.parse(copy.deepcopy(BASE)).hash and a.hash != b.hash
+
+
+@pytest.mark.parametrize(
+    ("path", "value", "message"),
+    [
+        (("settings", "perod"), 0.001, "settings.perod: unknown key (did you mean 'period'?)"),
+        (("scenarios", 0, "robot"), "jaco", "unknown robot 'jaco' (did you mean 'jaco2'?)"),
+        (("scenarios", 0, "path"), 3, "scenarios[0].path: is required"),
+        (("scenarios", 0, "scheme"), "hybrid", "unknown scheme 'hybrid'"),
+        (("settings", "period"), -0.001, "settings.period: must be > 0 s"),
+        (("settings", "period"), 0.5, "period 0.5 s is longer than the duration 0.05 s"),
+        (("settings", "duration"), "8", "settings.duration: must be a number, got str"),
+        (("settings", "duration"), float("nan"), "must be finite"),
+        (("settings", "record_every"), 0, "record_every: must be >= 1"),
+        (("scenarios", 0, "q0"), [0.0, 1.0], "q0: must be 6 finite joint angles"),
+        (("scenarios", 0, "gains"), {"kappa": -1.0}, "kappa must be finite and >= 0"),
+        (("scenarios", 0, "noises"), [{"kind": "pink"}], "unknown noise 'pink'"),
+        (("scenarios", 0, "noises"), [{"kind": "harmonic", "channel": "torque"}], "valid channels"),
+        (("scenarios", 0, "modes"), ["open-loop"], "unknown mode 'open-loop'"),
+        (("solvers", 1, "name"), "ie-rnm", "unknown solver 'ie-rnm'"),
+        (("solvers", 1, "params"), {"nu1": float("inf")}, "solvers[1].params.nu1: must be finite"),
+        (("solvers", 1, "params"), {"nu1": -5.0}, "nu1 must be a number > 0"),
+        (("solvers", 1, "y0"), "zero", "y0: must be 'exact' or absent"),
+        (("solvers",), [{"name": "exact"}, {"name": "exact"}], "label 'exact' is used twice"),
+        (("scenarios",), [], "the matrix has no scenario"),
+    ],
+)
+def test_validation_errors(path, value, message):
+    with pytest.raises(ConfigError) as info:
+        matrix.parse(with_change(path, value), "m.toml")
+    assert message in str(info.value)
+    assert all(line.startswith("m.toml: ") for line in str(info.value).splitlines())
+
+
+def test_hybrid_torque_gain_out_of_range():
+    document = with_change(("scenarios", 0), {
+        "scheme": "hybrid-torque", "robot": "jaco2-exp2", "path": "butterfly", "gains": {"mu": 1.5},
+    })  # fmt: skip
+    with pytest.raises(ConfigError, match=r"mu must be in \[0, 1.0\]"):
+        matrix.parse(document)
+
+
+def test_all_problems_are_reported_at_once():
+    document = with_change(("settings", "perod"), 1.0)
+    document["scenarios"][0]["robot"] = "jaco9"
+    document["solvers"][1]["name"] = "foo"
+    with pytest.raises(ConfigError) as info:
+        matrix.parse(document, "m.toml")
+    assert len(str(info.value).splitlines()) == 3
+
+
+def test_files(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("name = [unclosed")
+    with pytest.raises(ConfigError, match="not valid TOML"):
+        matrix.load(bad)
+    with pytest.raises(
+        ConfigError, match="not found: give a TOML file or one of: full, paper, quick"
+    ):
+        matrix.load(tmp_path / "missing.toml")
+    binary = tmp_path / "binary.toml"
+    binary.write_bytes(b"\xff\xfe\x00")
+    with pytest.raises(ConfigError, match=r"not a text file|not valid TOML"):
+        matrix.load(binary)
+    good = tmp_path / "good.toml"
+    good.write_text((matrix.MATRIX_DIR / "quick.toml").read_text())
+    assert matrix.load(good).name == tomllib.loads(good.read_text())["name"] == "quick"
+
+
+def test_select_filters_and_overrides():
+    quick = matrix.load("quick")
+    sub = quick.select(solvers=["exact", "osqp"], modes=["lockstep"], duration=0.1)
+    assert {s.label for s in sub.solvers} == {"exact", "osqp"}
+    assert {s.mode for s in sub.scenarios} == {"lockstep"}
+    assert all(s.duration == 0.1 for s in sub.scenarios) and sub.hash != quick.hash
+    with pytest.raises(
+        ConfigError, match="--solvers: 'osq' is not in this matrix \\(did you mean 'osqp'\\?\\)"
+    ):
+        quick.select(solvers=["osq"])
+    with pytest.raises(ConfigError, match=r"--period/--duration: period 0\.5 s is longer"):
+        quick.select(period=0.5)

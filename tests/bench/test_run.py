@@ -1,0 +1,176 @@
+"""The harness end to end on the quick matrix: tables, executors, determinism, resume."""
+
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from bench import matrix, run, schema, store
+from problems.errors import ConfigError
+from solvers.tolerances import kkt_tolerance
+from tests.bench.helpers import assert_tables_equal
+
+
+def test_tables_have_the_documented_schema(quick_run, quick_matrix):
+    meta, summary = store.load_run(quick_run.directory)
+    steps = store.load_steps(quick_run.directory, meta)
+    assert list(summary.columns) == [c.name for c in schema.SUMMARY_COLUMNS]
+    assert list(steps.columns) == [c.name for c in schema.STEP_COLUMNS]
+    assert len(summary) == len(quick_matrix.cells) == 56
+    assert summary["cell"].is_monotonic_increasing
+    assert (summary["status"] == "ok").all(), summary.loc[summary["status"] != "ok", "message"]
+    csv = pd.read_csv(quick_run.directory / "summary.csv")
+    assert list(csv["cell"]) == list(summary["cell"])
+    assert meta["complete"] and meta["matrix_hash"] == quick_matrix.hash
+    for key in ("version", "python", "cpu", "git_commit", "solvers", "blas", "started", "finished"):
+        assert key in meta
+    assert meta["blas_threads_per_worker"] == 1
+
+
+def test_summary_uses_every_step_and_steps_are_thinned(quick_run, quick_matrix):
+    meta, summary = store.load_run(quick_run.directory)
+    steps = store.load_steps(quick_run.directory, meta)
+    expected = quick_matrix.scenarios[0].steps  # 0.3 s at 1 ms, both ends: 301
+    assert (summary["steps"] == expected).all()
+    per_cell = steps.groupby("cell").size()
+    assert (per_cell == len(range(0, expected, 5))).all()  # record_every = 5, last step kept
+    cell = summary["cell"].iloc[0]
+    recorded = steps[steps["cell"] == cell]
+    assert recorded["step"].iloc[-1] == expected - 1
+
+
+def test_closed_loop_records_tracking_and_lockstep_does_not(quick_run):
+    meta, _ = store.load_run(quick_run.directory)
+    steps = store.load_steps(quick_run.directory, meta)
+    closed = steps[steps["mode"] == "closed-loop"]
+    lock = steps[steps["mode"] == "lockstep"]
+    assert closed["pos_err"].notna().all() and lock["pos_err"].isna().all()
+    np.testing.assert_allclose(
+        closed["pos_err"],
+        np.sqrt(closed["pos_err_x"] ** 2 + closed["pos_err_y"] ** 2 + closed["pos_err_z"] ** 2),
+    )
+    assert all(len(q) == 6 for q in steps["q"])
+
+
+def test_lockstep_gives_every_solver_the_same_data(quick_run):
+    """The reference rollout (q, dq) is shared; only the solvers' x differ."""
+    meta, _ = store.load_run(quick_run.directory)
+    steps = store.load_steps(quick_run.directory, meta)
+    lock = steps[(steps["mode"] == "lockstep") & (steps["noise"] == "harmonic")]
+    for _, group in lock.groupby(["scheme", "step"]):
+        first = group["q"].iloc[0]
+        for q in group["q"]:
+            np.testing.assert_array_equal(q, first)
+
+
+def test_noise_free_lockstep_conventional_solvers_within_tolerance(quick_run):
+    """The design's acceptance check: x_err below the tolerance table for every
+    conventional solver on noise-free lockstep cells."""
+    meta, summary = store.load_run(quick_run.directory)
+    steps = store.load_steps(quick_run.directory, meta)
+    clean = summary[(summary["mode"] == "lockstep") & (summary["noise"] == "none")]
+    for _, row in clean[clean["kind"] != "neural"].iterrows():
+        exact_x = steps[(steps["scheme"] == row["scheme"]) & (steps["mode"] == "lockstep")
+                        & (steps["noise"] == "none") & (steps["solver"] == "exact")]["x"]  # fmt: skip
+        scale = max(1.0, max(np.abs(x).max() for x in exact_x))
+        bound = kkt_tolerance(row["solver_name"]).tolerance * scale * np.sqrt(6)
+        assert row["x_err_max"] <= bound, (row["cell"], row["x_err_max"], bound)
+
+
+def test_rate_noise_does_not_move_conventional_closed_loops(quick_run):
+    _, summary = store.load_run(quick_run.directory)
+    closed = summary[(summary["mode"] == "closed-loop") & (summary["solver"] == "exact")]
+    by_noise = closed.set_index(["scheme", "noise"])["pos_err_max"]
+    for scheme in ("repetitive-motion", "hybrid-torque"):
+        assert by_noise[(scheme, "harmonic")] == pytest.approx(
+            by_noise[(scheme, "none")], abs=1e-12
+        )
+
+
+def test_same_matrix_same_tables_serial_process_dask(quick_run, quick_matrix, tmp_path):
+    meta, summary = store.load_run(quick_run.directory)
+    steps = store.load_steps(quick_run.directory, meta)
+    for executor in ("serial", "process", "dask"):
+        report = run.run(
+            quick_matrix, tmp_path / executor, executor=executor, jobs=2, progress=None
+        )
+        assert report.complete
+        assert_tables_equal(report.summary, summary, schema.SUMMARY_COLUMNS)
+        assert_tables_equal(report.steps, steps, schema.STEP_COLUMNS)
+
+
+def test_interrupted_run_resumes_to_the_same_tables(quick_run, quick_matrix, tmp_path):
+    meta, summary = store.load_run(quick_run.directory)
+    steps = store.load_steps(quick_run.directory, meta)
+    partial = tmp_path / "partial"
+    shutil.copytree(quick_run.directory, partial)
+    for name in (store.STEPS, store.SUMMARY, store.SUMMARY_CSV):
+        (partial / name).unlink()
+    shards = sorted((partial / store.SHARDS).glob("*.summary.parquet"))
+    for shard in shards[::3]:  # as if a third of the cells were in flight or never run
+        shard.unlink()
+    (partial / store.SHARDS / ".half-written.parquet.abc.tmp").write_bytes(b"partial")
+    with pytest.raises(ConfigError, match="pass --resume"):
+        run.run(quick_matrix, partial, executor="serial", progress=None)
+    report = run.run(quick_matrix, partial, executor="serial", resume=True, progress=None)
+    assert len(report.ran) == len(shards[::3]) and len(report.skipped) == 56 - len(report.ran)
+    assert_tables_equal(report.summary, summary, schema.SUMMARY_COLUMNS)
+    assert_tables_equal(report.steps, steps, schema.STEP_COLUMNS)
+    assert not list((partial / store.SHARDS).glob(".*.tmp"))
+
+
+def _listing(path):
+    return sorted((p.relative_to(path), p.stat().st_mtime_ns) for p in path.rglob("*"))
+
+
+def test_runs_are_never_mixed(quick_run, tmp_path):
+    other = matrix.load("quick").select(solvers=["exact"], modes=["lockstep"])
+    before = _listing(quick_run.directory)
+    with pytest.raises(ConfigError, match=r"holds a run of matrix 'quick'.*runs are never mixed"):
+        run.run(other, quick_run.directory, executor="serial", resume=True, progress=None)
+    assert _listing(quick_run.directory) == before
+    a_file = tmp_path / "file"
+    a_file.write_text("x")
+    with pytest.raises(ConfigError, match="is a file"):
+        run.run(other, a_file, executor="serial", progress=None)
+    stranger = tmp_path / "stranger"
+    stranger.mkdir()
+    (stranger / "notes.txt").write_text("mine")
+    with pytest.raises(ConfigError, match="not empty and holds no ndqp run"):
+        run.run(other, stranger, executor="serial", progress=None)
+    assert [p.name for p in stranger.iterdir()] == ["notes.txt"]
+
+
+def test_unreachable_dask_scheduler_is_a_clear_error(tmp_path):
+    small = matrix.load("quick").select(solvers=["exact"], modes=["lockstep"])
+    out = tmp_path / "never"
+    with pytest.raises(ConfigError, match="cannot reach a Dask scheduler"):
+        run.run(
+            small,
+            out,
+            executor="dask",
+            scheduler="tcp://127.0.0.1:9",
+            progress=None,
+            connect_timeout=2,
+        )
+    assert not out.exists()
+
+
+def test_foreign_or_truncated_tables_are_refused(quick_run, tmp_path):
+    copy = tmp_path / "copy"
+    shutil.copytree(quick_run.directory, copy)
+    (copy / store.SUMMARY).write_bytes((copy / store.SUMMARY).read_bytes()[:100])
+    with pytest.raises(ConfigError, match=r"summary\.parquet: unreadable or truncated"):
+        store.load_run(copy)
+    shutil.copy(quick_run.directory / store.SUMMARY, copy / store.SUMMARY)
+    meta = (copy / store.META).read_text().replace(quick_run_hash(quick_run), "0000000000000000")
+    (copy / store.META).write_text(meta)
+    with pytest.raises(ConfigError, match="belongs to another run"):
+        store.load_run(copy)
+
+
+def quick_run_hash(report) -> str:
+    return store.RunDirectory(report.directory).read_meta()["matrix_hash"]
