@@ -20,7 +20,7 @@ $(STAMP): $(BIN)/python pyproject.toml constraints.txt
 install: $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/ndqp list
+	$(BIN)/ndqp run paper --out results/latest --resume
 
 test: $(STAMP)
 	$(BIN)/ruff check .
