@@ -99,8 +99,9 @@ def _split(value: str | None) -> list[str] | None:
 @click.option("--duration", type=float, default=None, help="Override the task duration [s].")
 @click.option("--period", type=float, default=None, help="Override the control period [s].")
 @click.option("--quiet", is_flag=True, help="No progress line.")
+@click.option("--no-report", is_flag=True, help="Do not write report.md at the end.")
 def run_command(matrix, out, jobs, executor, scheduler, connect_timeout, resume, solver_filter, scheme_filter,
-                noise_filter, mode_filter, duration, period, quiet) -> None:  # fmt: skip
+                noise_filter, mode_filter, duration, period, quiet, no_report) -> None:  # fmt: skip
     """Run a benchmark MATRIX (a shipped name or a TOML file; default: paper)."""
     from bench import run as runner
 
@@ -125,6 +126,10 @@ def run_command(matrix, out, jobs, executor, scheduler, connect_timeout, resume,
         f"{cells} cells in {report.directory} ({len(report.ran)} run now, {len(report.skipped)} resumed)"
     )
     click.echo(f"summary: {report.directory / 'summary.csv'}")
+    if not no_report:
+        from bench.report import write_report
+
+        click.echo(f"report: {write_report(out)}")
     if report.lost:
         for cell, reason in sorted(report.lost.items()):
             click.echo(f"ndqp: lost cell {cell}: {reason}", err=True)
@@ -161,6 +166,20 @@ def show_command(directory: str) -> None:
         "display.width", 250, "display.max_colwidth", 90, "display.max_rows", None
     ):
         click.echo(summary[_SHOW_COLUMNS].to_string(index=False, float_format=lambda v: f"{v:.3g}"))
+
+
+@cli.command("report")
+@click.argument("directory", type=click.Path(file_okay=False))
+@click.option("--readme", type=click.Path(dir_okay=False), default=None,
+              help="Also rewrite this README's results block from the run.")  # fmt: skip
+def report_command(directory: str, readme: str | None) -> None:
+    """Write DIRECTORY/report.md and DIRECTORY/figures/ from a run's tables."""
+    from bench.report import update_readme, write_report
+
+    click.echo(f"report: {write_report(directory)}")
+    if readme:
+        changed = update_readme(readme, directory)
+        click.echo(f"{readme}: results block {'updated' if changed else 'already up to date'}")
 
 
 def main() -> None:

@@ -109,6 +109,10 @@ def _max(series: pd.Series) -> float:
     return float(series.max()) if series.notna().any() else np.nan
 
 
+def _median(series: pd.Series) -> float:
+    return float(series.median()) if series.notna().any() else np.nan
+
+
 def _summarise(frame: pd.DataFrame) -> dict[str, Any]:
     bad = frame[frame["status"] != "ok"]
     times_us = frame.loc[frame["status"] == "ok", "solve_s"].to_numpy() * 1e6
@@ -120,7 +124,9 @@ def _summarise(frame: pd.DataFrame) -> dict[str, Any]:
         "pos_err_final": float(frame["pos_err"].iloc[-1]) if len(frame) else np.nan,
         "x_err_max": _max(frame["x_err"]),
         "x_err_final": _last(frame["x_err"]),
+        "x_err_median": _median(frame["x_err"]),
         "residual_final": _last(frame["residual"]),
+        "residual_median": _median(frame["residual"]),
         "drift_final": float(frame["drift"].iloc[-1]) if len(frame) else np.nan,
         "solve_us_median": float(percentiles[0]),
         "solve_us_p90": float(percentiles[1]),

@@ -1,0 +1,205 @@
+"""Figures of a run, drawn from its tables (and meta.json) alone, with matplotlib.
+
+Every function writes one PNG and returns its path. Figures carry no timestamp, so the
+same tables give the same files.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")  # files only, no display
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+
+from bench.scenarios import desired_path
+
+plt.rcParams.update(
+    {
+        "font.size": 10,
+        "axes.titlesize": 10,
+        "axes.labelsize": 10,
+        "legend.fontsize": 8,
+        "figure.dpi": 110,
+        "axes.grid": True,
+        "grid.alpha": 0.3,
+    }
+)
+_PNG = {"Software": None}  # no version string: identical bytes for identical tables
+
+SCHEME_TITLES = {"repetitive-motion": "Repetitive Motion", "hybrid-torque": "Hybrid Torque"}
+
+
+def colours(labels: list[str]) -> dict[str, tuple]:
+    """One fixed colour per solver label (sorted), shared by every figure."""
+    cmap = plt.get_cmap("tab20")
+    return {label: cmap(i % 20) for i, label in enumerate(sorted(labels))}
+
+
+def _save(fig, path: Path) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, metadata=_PNG, bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
+def _stack(series: pd.Series) -> np.ndarray:
+    return np.vstack([np.asarray(v, dtype=float) for v in series])
+
+
+def paper_panels(
+    steps: pd.DataFrame, meta: dict, scheme: str, cells: dict[str, str], out: Path
+) -> Path:
+    """The paper's ten panels: rows Z-RNN and IE-RNN, columns trajectory, joint
+    velocities, joint accelerations, position errors x/y/z, error norm.
+
+    ``cells`` maps a row title to a cell id (closed loop).
+    """
+    fig, axes = plt.subplots(len(cells), 5, figsize=(17, 3.3 * len(cells)), squeeze=False)
+    letters = iter("abcdefghij")
+    for row, (title, cell) in enumerate(cells.items()):
+        data = steps[steps["cell"] == cell]
+        t = data["t"].to_numpy()
+        error = data[["pos_err_x", "pos_err_y", "pos_err_z"]].to_numpy()
+        _, desired = desired_path(meta, cell)
+        actual = desired_path(meta, cell, times=t)[1] + error
+        ax = axes[row, 0]
+        ax.plot(desired[:, 0], desired[:, 1], "k--", lw=1.2, label="desired path")
+        ax.plot(actual[:, 0], actual[:, 1], color="tab:red", lw=1.0, label="actual trajectory")
+        ax.set(xlabel="x [m]", ylabel="y [m]", aspect="equal")
+        ax.legend(loc="best")
+        for col, (name, unit, label) in enumerate(
+            (("dq", "rad/s", "joint velocity"), ("ddq", "rad/s$^2$", "joint acceleration")), start=1
+        ):
+            values = _stack(data[name])
+            ax = axes[row, col]
+            for j in range(values.shape[1]):
+                ax.plot(t, values[:, j], lw=0.9, label=f"joint {j + 1}")
+            ax.set(xlabel="t [s]", ylabel=f"{label} [{unit}]")
+            ax.legend(loc="best", ncol=2, framealpha=0.6)
+        ax = axes[row, 3]
+        for k, axis in enumerate("xyz"):
+            ax.plot(t, error[:, k], lw=1.0, label=f"$\\epsilon_{axis}$")
+        ax.set(xlabel="t [s]", ylabel="position error [m]")
+        ax.legend(loc="best")
+        ax = axes[row, 4]
+        ax.plot(t, data["pos_err"], color="tab:purple", lw=1.0)
+        ax.set(xlabel="t [s]", ylabel="error norm [m]")
+        for col in range(5):
+            axes[row, col].set_title(f"({next(letters)}) {title}")
+    fig.suptitle(
+        f"{SCHEME_TITLES.get(scheme, scheme)} scheme, closed loop, {_noise_label(steps, cells)}"
+    )
+    fig.tight_layout()
+    return _save(fig, out)
+
+
+def _noise_label(steps: pd.DataFrame, cells: dict[str, str]) -> str:
+    row = steps[steps["cell"] == next(iter(cells.values()))].iloc[0]
+    return f"{row['noise']} noise x{row['scale']:g} on the {row['channel']} channel"
+
+
+def solve_times(steps: pd.DataFrame, scheme: str, palette: dict, out: Path) -> Path:
+    """Box plot of per-step solve times per solver (all recorded steps of the scheme)."""
+    data = steps[(steps["scheme"] == scheme) & (steps["status"] == "ok")]
+    labels = sorted(
+        data["solver"].unique(), key=lambda s: data.loc[data["solver"] == s, "solve_s"].median()
+    )
+    values = [data.loc[data["solver"] == s, "solve_s"].to_numpy() * 1e6 for s in labels]
+    fig, ax = plt.subplots(figsize=(8, 0.42 * len(labels) + 1.5))
+    parts = ax.boxplot(values, orientation="horizontal", tick_labels=labels, showfliers=True, patch_artist=True,
+                       flierprops={"markersize": 2, "alpha": 0.4}, medianprops={"color": "black"})  # fmt: skip
+    for patch, label in zip(parts["boxes"], labels, strict=True):
+        patch.set_facecolor(palette[label])
+    ax.set_xscale("log")
+    ax.set(xlabel="solve time per step [us] (log scale)",
+           title=f"{SCHEME_TITLES.get(scheme, scheme)}: solve time per step, every recorded step")  # fmt: skip
+    fig.tight_layout()
+    return _save(fig, out)
+
+
+def accuracy_vs_time(summary: pd.DataFrame, palette: dict, out: Path, floor: float = 1e-17) -> Path:
+    """Median x_err against median solve time, one point per solver, one panel per
+    scheme (lockstep harmonic cells where the run has them, else closed loop)."""
+    schemes = sorted(summary["scheme"].unique())
+    fig, axes = plt.subplots(1, len(schemes), figsize=(6.5 * len(schemes), 4.8), squeeze=False)
+    for ax, scheme in zip(axes[0], schemes, strict=True):
+        rows = representative(summary[summary["scheme"] == scheme])
+        for _, row in rows.iterrows():
+            y = max(row["x_err_median"], floor)
+            marker = (
+                "*"
+                if row["kind"] == "neural"
+                else ("s" if row["kind"] == "conventional-warm" else "o")
+            )
+            ax.scatter(row["solve_us_median"], y, color=palette[row["solver"]], marker=marker, s=70,
+                       edgecolor="black", linewidth=0.5, zorder=3)  # fmt: skip
+            ax.annotate(row["solver"], (row["solve_us_median"], y), textcoords="offset points",
+                        xytext=(5, 4), fontsize=8)  # fmt: skip
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        first = rows.iloc[0]
+        ax.set(xlabel="median solve time per step [us]", ylabel="median ||x - x*|| (exact plotted at 1e-17)",
+               title=f"{SCHEME_TITLES.get(scheme, scheme)}, {first['mode']}, {first['noise']} x{first['scale']:g} "
+               f"({first['channel']})")  # fmt: skip
+    handles = [plt.Line2D([], [], marker=m, ls="", color="grey", markeredgecolor="black", label=k)
+               for m, k in (("*", "neural"), ("o", "conventional, cold"), ("s", "conventional, warm"))]  # fmt: skip
+    axes[0, -1].legend(handles=handles, loc="best")
+    fig.tight_layout()
+    return _save(fig, out)
+
+
+def representative(rows: pd.DataFrame) -> pd.DataFrame:
+    """The cells of one scheme that best isolate the solvers: lockstep with the
+    harmonic noise if present, else closed loop harmonic, else the first scenario."""
+    for mode in ("lockstep", "closed-loop"):
+        chosen = rows[(rows["mode"] == mode) & (rows["noise"] == "harmonic")]
+        if len(chosen):
+            return chosen.sort_values("solver")
+    first = rows["cell"].str.rsplit("/", n=1).str[0].iloc[0]
+    return rows[rows["cell"].str.startswith(first + "/")].sort_values("solver")
+
+
+def error_norms(steps: pd.DataFrame, scheme: str, palette: dict, out: Path) -> Path:
+    """Position-error norm over time of every solver, one panel per noise (closed loop)."""
+    data = steps[(steps["scheme"] == scheme) & (steps["mode"] == "closed-loop")]
+    noises = sorted(
+        data[["noise", "scale", "channel"]].drop_duplicates().itertuples(index=False, name=None)
+    )
+    columns = min(3, len(noises))
+    rows = -(-len(noises) // columns)
+    fig, axes = plt.subplots(
+        rows, columns, figsize=(5.6 * columns, 3.6 * rows), squeeze=False, sharex=True
+    )
+    for ax, (kind, scale, channel) in zip(axes.flat, noises, strict=False):
+        subset = data[
+            (data["noise"] == kind) & (data["scale"] == scale) & (data["channel"] == channel)
+        ]
+        for label in sorted(subset["solver"].unique()):
+            line = subset[subset["solver"] == label]
+            ax.plot(line["t"], line["pos_err"], lw=1.0, color=palette[label], label=label)
+        ax.set_yscale("log")
+        later = subset.loc[subset["t"] > 0, "pos_err"]
+        if later.gt(0).any():  # the error is 0 at t = 0; scale the axis to the rest
+            ax.set_ylim(bottom=later[later > 0].min() / 2)
+        title = "no noise" if kind == "none" else f"{kind} x{scale:g} ({channel})"
+        ax.set(title=title, xlabel="t [s]", ylabel="||F(q) - R(t)|| [m]")
+    for ax in list(axes.flat)[len(noises) :]:
+        ax.set_visible(False)
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    fig.legend(
+        handles,
+        labels,
+        loc="lower center",
+        ncol=min(len(labels), 5),
+        bbox_to_anchor=(0.5, -0.02 - 0.03 * (len(labels) > 5)),
+    )
+    fig.suptitle(
+        f"{SCHEME_TITLES.get(scheme, scheme)}: error norm over time, closed loop, every solver"
+    )
+    fig.tight_layout(rect=(0, 0.07 if len(labels) <= 5 else 0.1, 1, 1))
+    return _save(fig, out)

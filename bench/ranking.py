@@ -1,0 +1,67 @@
+"""Cross-scenario ranking: success rate and shifted geometric means, as qpbenchmark does.
+
+For a metric m of solver s on problem (scenario) p, the shifted geometric mean is
+
+    SGM_s = (prod_p (m_sp + shift))^(1/P) - shift,
+
+reported relative to the best solver (1.0 = best). A failed cell counts as ten times the
+worst value any solver reached on that scenario, so failing is never cheaper than
+solving. Shifts: 10 us on solve times (qpbenchmark's), 1e-10 on x_err (below which
+differences do not matter for control).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+TIME_SHIFT_US = 10.0
+X_ERR_SHIFT = 1e-10
+FAILURE_PENALTY = 10.0
+
+
+def shifted_geometric_mean(values: np.ndarray, shift: float) -> float:
+    values = np.asarray(values, dtype=float)
+    return float(np.exp(np.mean(np.log(values + shift))) - shift)
+
+
+def _per_problem(summary: pd.DataFrame, column: str) -> pd.DataFrame:
+    """Scenario x solver table of ``column`` with failures penalised."""
+    frame = summary.assign(problem=summary["cell"].str.rsplit("/", n=1).str[0])
+    table = frame.pivot(index="problem", columns="solver", values=column)
+    ok = frame.pivot(index="problem", columns="solver", values="status") == "ok"
+    worst = table.where(ok).max(axis=1)
+    penalty = pd.DataFrame(
+        np.repeat(FAILURE_PENALTY * worst.to_numpy()[:, None], table.shape[1], axis=1),
+        index=table.index, columns=table.columns,
+    )  # fmt: skip
+    return table.where(ok & table.notna(), penalty)
+
+
+def rank(summary: pd.DataFrame, reference: str = "exact") -> pd.DataFrame:
+    """One row per solver label: kind, cells, success rate, SGM ratios of the median solve
+    time and of the median x_err (the reference solver, whose x_err is 0 by definition,
+    is left out of the x_err ranking). Sorted by the time ratio."""
+    kinds = summary.groupby("solver")["kind"].first()
+    success = summary.groupby("solver")["status"].apply(lambda s: float((s == "ok").mean()))
+    cells = summary.groupby("solver").size()
+    times = _per_problem(summary, "solve_us_median")
+    time_sgm = times.apply(
+        lambda col: shifted_geometric_mean(col.dropna().to_numpy(), TIME_SHIFT_US)
+    )
+    errors = _per_problem(summary[summary["solver"] != reference], "x_err_median")
+    error_sgm = errors.apply(
+        lambda col: shifted_geometric_mean(col.dropna().to_numpy(), X_ERR_SHIFT)
+    )
+    out = pd.DataFrame(
+        {
+            "kind": kinds,
+            "cells": cells,
+            "success_rate": success,
+            "time_sgm_us": time_sgm,
+            "time_ratio": time_sgm / time_sgm.min(),
+            "x_err_sgm": error_sgm,
+            "x_err_ratio": error_sgm / error_sgm.min(),
+        }
+    )
+    return out.sort_values(["time_ratio", "solver"]).rename_axis("solver").reset_index()
