@@ -182,6 +182,20 @@ def report_command(directory: str, readme: str | None) -> None:
         click.echo(f"{readme}: results block {'updated' if changed else 'already up to date'}")
 
 
+@cli.command("validate")
+@click.argument("directory", type=click.Path(file_okay=False))
+def validate_command(directory: str) -> None:
+    """Compute DIRECTORY/validation.json (theory on the synthetic problem, the authors'
+    simulation) and rewrite the report with its Validation section."""
+    from bench.report import write_report
+    from bench.store import load_run
+    from bench.validation import compute
+
+    load_run(directory)  # a clear error for a directory that holds no run
+    click.echo(f"validation: {compute(directory)}")
+    click.echo(f"report: {write_report(directory)}")
+
+
 def main() -> None:
     """Entry point: user errors print their lines and exit with status 2."""
     try:

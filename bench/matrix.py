@@ -60,10 +60,21 @@ _SETTINGS = {
     "seed": (int, 0),
     "warmup_steps": (int, 20),
 }
-_SCENARIO_KEYS = {"name", "scheme", "robot", "path", "path_size", "modes", "noises", "gains", "q0"}
+_SCENARIO_KEYS = {
+    "name",
+    "scheme",
+    "robot",
+    "path",
+    "path_size",
+    "modes",
+    "noises",
+    "gains",
+    "q0",
+    "solvers",
+}
 _SCENARIO_KEYS |= set(_SETTINGS)
 _NOISE_KEYS = {"kind", "scale", "channel"}
-_SOLVER_KEYS = {"name", "label", "params", "y0"}
+_SOLVER_KEYS = {"name", "label", "params", "y0", "extra"}
 
 
 @dataclass(frozen=True)
@@ -90,6 +101,9 @@ class Scenario:
         Control period h and task duration T [s].
     record_every, seed, warmup_steps
         See the module docstring.
+    solvers
+        Labels of the solvers this scenario runs; None for every solver not marked
+        ``extra``.
     """
 
     name: str
@@ -108,6 +122,7 @@ class Scenario:
     record_every: int
     seed: int
     warmup_steps: int
+    solvers: tuple[str, ...] | None = None
 
     @property
     def id(self) -> str:
@@ -128,12 +143,14 @@ class Scenario:
 
 @dataclass(frozen=True)
 class SolverSpec:
-    """A solver as the matrix lists it: label (unique), registry name, parameters, y0."""
+    """A solver as the matrix lists it: label (unique), registry name, parameters, y0;
+    an ``extra`` solver runs only in the scenarios that name it."""
 
     label: str
     name: str
     params: dict[str, Any] = field(default_factory=dict)
     y0: str | None = None
+    extra: bool = False
 
 
 @dataclass(frozen=True)
@@ -175,15 +192,23 @@ class Matrix:
     scenarios: tuple[Scenario, ...]
     solvers: tuple[SolverSpec, ...]
 
+    def solvers_of(self, scenario: Scenario) -> list[SolverSpec]:
+        """The solvers a scenario runs."""
+        if scenario.solvers is None:
+            return [s for s in self.solvers if not s.extra]
+        return [s for s in self.solvers if s.label in scenario.solvers]
+
     @property
     def cells(self) -> list[Cell]:
-        return [Cell(s, spec) for s in self.scenarios for spec in self.solvers]
+        return [Cell(s, spec) for s in self.scenarios for spec in self.solvers_of(s)]
 
     def jobs(self, done: set[str] = frozenset()) -> list[Job]:
         """Units of work for the cells not in ``done``."""
         jobs = []
         for scenario in self.scenarios:
-            pending = tuple(s for s in self.solvers if Cell(scenario, s).id not in done)
+            pending = tuple(
+                s for s in self.solvers_of(scenario) if Cell(scenario, s).id not in done
+            )
             if not pending:
                 continue
             if scenario.mode == "lockstep":
@@ -250,9 +275,11 @@ class Matrix:
                 )
         errors.raise_if_any()
         chosen = [s for s in self.solvers if not solvers or s.label in solvers]
-        if not scenarios or not chosen:
+        result = replace(self, scenarios=tuple(scenarios), solvers=tuple(chosen))
+        result = replace(result, scenarios=tuple(s for s in scenarios if result.solvers_of(s)))
+        if not result.scenarios:
             raise ConfigError(f"{self.source}: the filters leave no cell to run")
-        return replace(self, scenarios=tuple(scenarios), solvers=tuple(chosen))
+        return result
 
 
 class _Errors:
@@ -358,6 +385,10 @@ def _parse_solvers(errors: _Errors, document: dict) -> list[SolverSpec]:
         y0 = table.get("y0")
         if y0 not in (None, "exact"):
             errors.add(f"{key}.y0", f"must be 'exact' or absent, got {y0!r}")
+        extra = table.get("extra", False)
+        if not isinstance(extra, bool):
+            errors.add(f"{key}.extra", f"must be true or false, got {extra!r}")
+            extra = False
         try:
             solver_registry.load(name, **params)
         except ConfigError as exc:
@@ -366,7 +397,7 @@ def _parse_solvers(errors: _Errors, document: dict) -> list[SolverSpec]:
         if not isinstance(label, str) or not label or "/" in label:
             errors.add(f"{key}.label", f"must be a non-empty name without '/', got {label!r}")
             continue
-        specs.append(SolverSpec(label, name, params, y0))
+        specs.append(SolverSpec(label, name, params, y0, extra))
     labels = [s.label for s in specs]
     for label in sorted({x for x in labels if labels.count(x) > 1}):
         errors.add("solvers", f"label {label!r} is used twice; give one of them a distinct label")
@@ -465,6 +496,13 @@ def _parse_scenario(
         errors.add(key, str(exc))
         return []
 
+    only = table.get("solvers")
+    if only is not None:
+        if not isinstance(only, list) or not only or not all(isinstance(x, str) for x in only):
+            errors.add(f"{key}.solvers", "must be a non-empty array of solver labels")
+            only = None
+        else:
+            only = tuple(only)
     prefix = table.get("name", f"{names['scheme']}/{names['robot']}/{names['path']}")
     if not isinstance(prefix, str) or not prefix:
         errors.add(f"{key}.name", "must be a non-empty string")
@@ -482,6 +520,7 @@ def _parse_scenario(
             scale=scale,
             channel=channel,
             mode=mode,
+            solvers=only,
             **settings,
         )
         for mode in modes
@@ -517,6 +556,14 @@ def parse(document: dict, source: str = "<matrix>") -> Matrix:
         s for i, table in enumerate(raw) for s in _parse_scenario(errors, i, table, defaults)
     ]
     specs = _parse_solvers(errors, document)
+    labels = {s.label for s in specs}
+    for i, table in enumerate(raw):
+        for label in table.get("solvers", []) if isinstance(table.get("solvers"), list) else []:
+            if label not in labels:
+                errors.add(
+                    f"scenarios[{i}].solvers",
+                    f"{label!r} is not a solver label of this matrix{_suggest(str(label), labels)}",
+                )
     if not raw:
         errors.add("scenarios", "the matrix has no scenario")
     if not document.get("solvers"):

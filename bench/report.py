@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from bench import figures, ranking
+from bench import figures, ranking, validation
 from bench.store import atomic_write_bytes, load_run, load_steps
 from problems.errors import ConfigError
 from solvers.tolerances import kkt_tolerance
@@ -35,6 +35,13 @@ _TABLE_COLUMNS = [
     ("solve_us_p99", "solve p99 [us]"),
     ("failures", "failures"),
 ]
+
+
+def main_cells(summary: pd.DataFrame) -> pd.DataFrame:
+    """The cells of the matrix's main scenarios (named "scheme/robot/path"); the named
+    validation scenarios (sweeps, periods, theory) appear in the Validation section only."""
+    prefix = summary["scheme"] + "/" + summary["robot"] + "/" + summary["path"] + "/"
+    return summary[[c.startswith(p) for c, p in zip(summary["cell"], prefix, strict=True)]]
 
 
 def fmt(value) -> str:
@@ -298,6 +305,202 @@ def limitations_section(summary: pd.DataFrame, meta: dict) -> str:
     return "\n".join(lines)
 
 
+def _pct(value: float) -> str:
+    return f"{100 * value:.2g}%"
+
+
+def validation_section(
+    summary: pd.DataFrame, meta: dict, data: dict | None, steps: pd.DataFrame | None = None
+) -> str:
+    """The run against the paper, the theory and the authors' simulation."""
+    parts = ["## Validation\n"]
+    paper = validation.paper_rows(summary)
+    if paper:
+        parts.append("### Against the paper\n")
+        parts.append(
+            "Closed loop, harmonic noise x1.5 on the rate channel, 8 s at 1 ms, the authors' settings "
+            "(nu1 = 500, nu2 = 2500, power-sigmoid xi = p = 1, Y(0) = 0; kappa = 6, W = 0 for Repetitive Motion). "
+            "Hybrid Torque gains (the paper gives none): the scheme's defaults mu = 0.5, alpha = 20, beta = 100, "
+            "xi1 = 4, xi2 = 6.\n"
+        )
+        rows = [
+            [
+                figures.SCHEME_TITLES[r["scheme"]],
+                r["solver"],
+                fmt(r["pos_err_max"]),
+                fmt(r["pos_err_final"]),
+                fmt(r["final_ratio_z_over_this"]),
+                fmt(r["drift_final"]),
+                r["paper"],
+            ]
+            for r in paper
+        ]
+        parts.append(
+            _markdown_table(
+                [
+                    "scheme",
+                    "solver",
+                    "max pos err [m]",
+                    "final pos err [m]",
+                    "Z-RNN final / this final",
+                    "final drift [rad]",
+                    "the paper",
+                ],
+                rows,
+            )
+        )
+    sweep = validation.sweep_rows(summary, meta)
+    if sweep:
+        parts.append("\n### Hybrid Torque: how the result moves with the gains\n")
+        parts.append(
+            "The task-error gains alpha (velocity) and beta (position) of b; with both 0 the acceleration-level "
+            "scheme has no feedback at all and integrates every error.\n"
+        )
+        rows = [
+            [
+                fmt(r["alpha"]),
+                fmt(r["beta"]),
+                r["solver"],
+                fmt(r["pos_err_max"]),
+                fmt(r["pos_err_final"]),
+                fmt(r["drift_final"]),
+                r["status"],
+            ]
+            for r in sweep
+        ]
+        parts.append(
+            _markdown_table(
+                [
+                    "alpha [1/s]",
+                    "beta [1/s^2]",
+                    "solver",
+                    "max pos err [m]",
+                    "final pos err [m]",
+                    "final drift [rad]",
+                    "status",
+                ],
+                rows,
+            )
+        )
+    theory = (data or {}).get("synthetic_theory", []) + validation.robot_theory(
+        summary, meta, steps
+    )
+    if theory:
+        parts.append("\n### Against the theory\n")
+        parts.append(
+            "Steady-state residual ||E|| = ||A Y - Z|| under rate noise, predicted by the linearised error dynamics "
+            "(Z-RNN constant c: ||c|| / (nu1 phi'(0)); Z-RNN c t: ||c|| (t / k - 1 / k^2), k = nu1 phi'(0); "
+            "IE-RNN constant: 0; IE-RNN c t: ||c|| / nu2), measured at the last step. The Z-RNN's residual under "
+            "c t grows like t: its check (rows 'growth') is ||E(T)|| / ||E(T/2)||, predicted "
+            "(T/k - 1/k^2) / (T/(2k) - 1/k^2), about 2. Error: relative to the "
+            f"prediction (to the Z-RNN's prediction where it is 0); the checks allow {_pct(validation.TOLERANCE)}.\n"
+        )
+        rows = [
+            [
+                r["problem"],
+                r["solver"],
+                r["activation"],
+                r["noise"],
+                fmt(r["t"]),
+                r.get("check", "value"),
+                fmt(r["predicted"]),
+                fmt(r["measured"]),
+                _pct(r["error"]),
+                "yes" if r["ok"] else "**no**",
+            ]
+            for r in theory
+        ]
+        parts.append(
+            _markdown_table(
+                [
+                    "problem",
+                    "solver",
+                    "activation",
+                    "noise",
+                    "t [s]",
+                    "check",
+                    "predicted",
+                    "measured",
+                    "error",
+                    "within",
+                ],
+                rows,
+            )
+        )
+    periods = validation.discretisation_rows(summary, meta)
+    if len({r["period_ms"] for r in periods}) > 1:
+        parts.append("\n### Discretisation\n")
+        parts.append(
+            "Repetitive Motion, harmonic noise, closed loop, at each control period h. Order: log2 of the ratio of "
+            "successive differences of the max position error (1 for a first-order method). Explicit Euler is "
+            'stable only while h nu1 phi\'(0) < 2; past it the solver reports "diverged".\n'
+        )
+        rows = [
+            [
+                fmt(r["period_ms"]),
+                r["solver"],
+                r["status"],
+                str(r["steps"]),
+                fmt(r["pos_err_max"]),
+                fmt(r.get("order")),
+                r["message"][:90] or "–",
+            ]
+            for r in periods
+        ]
+        parts.append(
+            _markdown_table(
+                ["h [ms]", "solver", "status", "steps", "max pos err [m]", "order", "message"], rows
+            )
+        )
+    authors = (data or {}).get("authors_code", [])
+    parts.append("\n### Against the authors' simulation\n")
+    if authors:
+        parts.append(
+            "The authors-code preset (bench/authors.py: nu2 E t in place of the integral, W = 0, experiment 1 "
+            "without kappa dq in dZ, experiment 2 velocity level on the butterfly with kappa = 5; robot and network "
+            "integrated together by scipy's BDF with RelTol 1e-6, AbsTol 1e-8, MaxStep 0.05 s) against the "
+            "authors' stored run (INITdata), sample by sample, with and without the paper's harmonic noise.\n"
+        )
+        rows = [
+            [
+                str(r["experiment"]),
+                r["noise"],
+                str(r["samples"]),
+                fmt(r["max_joint_angle_diff_rad"]),
+                fmt(r["max_joint_velocity_diff_rad_s"]),
+                fmt(r["max_pos_err_diff_m"]),
+                fmt(r["our_max_pos_err_m"]),
+                fmt(r["their_max_pos_err_m"]),
+            ]
+            for r in authors
+        ]
+        parts.append(
+            _markdown_table(
+                [
+                    "experiment",
+                    "noise",
+                    "samples",
+                    "max joint angle diff [rad]",
+                    "max joint velocity diff [rad/s]",
+                    "max pos err diff [m]",
+                    "our max pos err [m]",
+                    "their max pos err [m]",
+                ],
+                rows,
+            )
+        )
+        best = min(authors, key=lambda r: r["max_joint_angle_diff_rad"])
+        parts.append(
+            f"\nThe stored run is reproduced with the {best['noise']} noise (joint angles within "
+            f"{fmt(best['max_joint_angle_diff_rad'])} rad); without noise the trajectories differ by up to "
+            f"{fmt(max(r['max_joint_angle_diff_rad'] for r in authors if r['noise'] == 'none'))} rad: the authors' "
+            "stored simulation ran with the harmonic noise."
+        )
+    else:
+        parts.append("Not computed for this run: `ndqp validate DIR` computes it.")
+    return "\n".join(parts)
+
+
 # -- assembly --------------------------------------------------------------------------
 
 
@@ -396,8 +599,10 @@ def write_report(directory: str | Path) -> Path:
     steps = load_steps(directory, meta)
     if not len(summary):
         raise ConfigError(f"{directory}: the run has no finished cell to report")
-    figure_list = _figures(directory, meta, summary, steps)
-    text = render(directory, meta, summary, figure_list)
+    main = main_cells(summary)
+    figure_list = _figures(directory, meta, main, steps[steps["cell"].isin(main["cell"])])
+    extra = [validation_section(summary, meta, validation.load(directory), steps), ""]
+    text = render(directory, meta, main, figure_list, extra)
     path = directory / REPORT
     atomic_write_bytes(path, text.encode())
     return path
@@ -412,7 +617,7 @@ def readme_block(directory: str | Path) -> str:
         f"Headline numbers of the reference run ([{directory}/report.md]({directory}/report.md), matrix "
         f"`{meta.get('matrix_name')}`, commit `{str(meta.get('git_commit'))[:12]}`, {meta.get('cpu')}):",
         "",
-        *[f"- {line}" for line in headline(summary)],
+        *[f"- {line}" for line in headline(main_cells(summary))],
         "",
         f"![Repetitive Motion, the paper's panels]({directory}/{FIGURES}/paper_panels_repetitive-motion.png)",
         README_END,

@@ -25,7 +25,8 @@ of two ways (``hold``):
 
 With one Euler substep the two are identical (only s = 0 is used) and reproduce the
 paper's perturbed model exactly. Explicit Euler is stable only while
-(h / substeps) nu1 phi'(0) < 2; a result says so in its message when that is exceeded.
+(h / substeps) nu1 phi'(0) < 2 (RK4: < 2.785); past that bound the solver returns status
+"diverged" with the product in its message instead of an oscillating state.
 """
 
 from __future__ import annotations
@@ -42,6 +43,7 @@ from solvers.base import Result, Solver, package_version
 
 INTEGRATORS = ("euler", "rk4")
 HOLDS = ("first-order", "zero-order")
+INTEGRALS = ("running", "e-times-t")
 
 
 @dataclass
@@ -150,19 +152,32 @@ class ZRNN(Solver):
             a, z = a + s * da, z + s * dz
         error = a @ y - z
         drive = -self.gain(t + s) * self._phi(error) + dz - da @ y
-        if self._uses_integral():
-            drive -= self._integral_gain() * integral
+        drive -= self._integral_term(error, integral, t + s)
         return np.linalg.solve(a, drive), error
 
-    def _uses_integral(self) -> bool:
-        return False
-
-    def _integral_gain(self) -> float:
+    def _integral_term(
+        self, error: np.ndarray, integral: np.ndarray, t: float
+    ) -> np.ndarray | float:
+        """The integral feedback of the design formula (none for the Z-RNN)."""
         return 0.0
+
+    def rate(self, step: QPStep, y: np.ndarray, t: float, integral: np.ndarray | None = None):
+        """Continuous-time dynamics at the step's data: (dY/dt, E) for a state Y (and
+        the integral of E, for integrating the network with an ODE solver)."""
+        data = (*step.kkt(), *step.kkt_rate())
+        return self._rhs(
+            data,
+            np.asarray(y, dtype=float),
+            np.zeros(y.shape) if integral is None else integral,
+            t,
+            0.0,
+        )
 
     def _solve(self, step: QPStep, h: float, prepared: Any) -> Result:
         if self._y is None:
             return Result.failure(step, f"{self.name}: reset() was not called before solve()")
+        if not self._halted:
+            self._halted = self._stability_violation(step.t, h)
         if self._halted:
             return Result.failure(step, self._halted, status="diverged")
         a, z = step.kkt()
@@ -171,6 +186,9 @@ class ZRNN(Solver):
         n = step.n
         output = y
         error_norm = float(np.linalg.norm(a @ y - z))
+        if not (np.isfinite(error_norm) and error_norm <= self.divergence_bound):
+            self._halted = f"{self.name} diverged at t={step.t:.6g} s: ||E|| = {error_norm:.3g} > {self.divergence_bound:g}"
+            return Result.failure(step, self._halted, status="diverged")
         dt = h / self.substeps
         t = step.t
         for i in range(self.substeps):
@@ -186,27 +204,26 @@ class ZRNN(Solver):
                 y = y + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
                 integral = integral + dt / 6 * (e1 + 2 * e2 + 2 * e3 + e4)
         self._y, self._integral = y, integral
-
-        message = self._stability_warning(step.t, dt)
-        if not (np.isfinite(error_norm) and error_norm <= self.divergence_bound):
-            self._halted = (
-                f"{self.name} diverged at t={step.t:.6g} s: ||E|| = {error_norm:.3g} "
-                f"> {self.divergence_bound:g}" + (f"; {message}" if message else "")
-            )
-            return Result.failure(step, self._halted, status="diverged")
         if not (np.all(np.isfinite(y)) and np.all(np.isfinite(integral))):
             # The output is still valid; the next step reports the divergence.
             self._halted = f"{self.name} diverged at t={step.t + h:.6g} s: non-finite state"
-        return Result(output[:n], output[n:], "ok", iterations=self.substeps, message=message)
+        return Result(output[:n], output[n:], "ok", iterations=self.substeps)
 
-    def _stability_warning(self, t: float, dt: float) -> str:
-        if self.integrator != "euler":
+    def _stability_violation(self, t: float, h: float) -> str:
+        """Why the integration is unstable over [t, t + h], or "" when it is not.
+
+        The error dynamics dE/dt = -nu1 phi'(0) E, integrated with steps dt, are stable
+        only while dt nu1 phi'(0) < 2 (explicit Euler) or < 2.785 (RK4, real axis).
+        Past that the state oscillates or grows: it is reported as diverged, not used.
+        """
+        bound = 2.0 if self.integrator == "euler" else 2.785
+        dt = h / self.substeps
+        product = dt * max(self.gain(t), self.gain(t + h)) * self._phi.slope0
+        if product < bound:
             return ""
-        product = dt * self.gain(t) * self._phi.slope0
-        if product < 2:
-            return ""
+        name = "explicit Euler" if self.integrator == "euler" else "RK4"
         return (
-            f"explicit Euler unstable: h nu1 phi'(0) = {product:.3g} >= 2 "
+            f"{self.name} diverged at t={t:.6g} s: {name} unstable, h nu1 phi'(0) = {product:.3g} >= {bound:g} "
             "(use a shorter period, more substeps or rk4)"
         )
 
@@ -219,19 +236,32 @@ class IERNN(ZRNN):
     ----------
     nu2
         Gain of the integral of E [1/s^2] (paper: 2500); other parameters as ZRNN.
+    integral
+        "running" (the paper's integral of E, kept as a state) or "e-times-t" (E(t) t,
+        what the authors' MATLAB code computes instead).
     """
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.integral not in INTEGRALS:
+            raise ConfigError(
+                f"solver {self.name!r}: unknown integral {self.integral!r}; valid: {', '.join(INTEGRALS)}"
+            )
+
+    def params(self) -> dict[str, Any]:
+        return {**super().params(), "integral": self.integral}
 
     name = "ie-rnn"
     nu2: float = 2500.0
+    integral: str = "running"
 
     def _gain_names(self) -> tuple[str, ...]:
         return ("nu1", "nu2")
 
-    def _uses_integral(self) -> bool:
-        return True
-
-    def _integral_gain(self) -> float:
-        return self.nu2
+    def _integral_term(self, error: np.ndarray, integral: np.ndarray, t: float) -> np.ndarray:
+        if self.integral == "e-times-t":
+            return self.nu2 * error * t  # the authors' MATLAB code (REFERENCE.md section 8)
+        return self.nu2 * integral
 
 
 @dataclass

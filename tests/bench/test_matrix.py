@@ -42,22 +42,26 @@ def test_shipped_matrices_validate(name):
 
 def test_paper_matrix_is_the_papers_setting():
     paper = matrix.load("paper")
-    rm = [s for s in paper.scenarios if s.scheme == "repetitive-motion"]
-    ht = [s for s in paper.scenarios if s.scheme == "hybrid-torque"]
+    main = [s for s in paper.scenarios if s.name == f"{s.scheme}/{s.robot}/{s.path}"]
+    rm = [s for s in main if s.scheme == "repetitive-motion"]
+    ht = [s for s in main if s.scheme == "hybrid-torque"]
     assert {(s.robot, s.path) for s in rm} == {("jaco2", "starfish")}
     assert {(s.robot, s.path) for s in ht} == {("jaco2-exp2", "butterfly")}
-    assert all(s.period == 0.001 and s.duration == 8.0 for s in paper.scenarios)
+    assert all(s.period == 0.001 and s.duration == 8.0 for s in main)
     assert all(s.gains["kappa"] == 6.0 for s in rm)
-    harmonic = [s for s in paper.scenarios if s.noise == "harmonic"]
+    harmonic = [s for s in main if s.noise == "harmonic"]
     assert harmonic and all(s.scale == 1.5 and s.channel == "rate" for s in harmonic)
-    assert {s.noise for s in paper.scenarios} == {
+    assert {s.noise for s in main} == {
         "harmonic", "none", "constant", "linear", "random-uniform", "random-gaussian",
     }  # fmt: skip
-    labels = {s.label for s in paper.solvers}
-    assert {"ie-rnn", "z-rnn", "exact", "osqp", "proxqp", "clarabel", "qpsolvers:osqp",
-            "qpsolvers:proxqp", "qpsolvers:clarabel"} == labels  # fmt: skip
+    design = {"ie-rnn", "z-rnn", "exact", "osqp", "proxqp", "clarabel", "qpsolvers:osqp",
+              "qpsolvers:proxqp", "qpsolvers:clarabel"}  # fmt: skip
+    assert {s.label for s in paper.solvers_of(main[0])} == design
     ie = next(s for s in paper.solvers if s.label == "ie-rnn")
     assert ie.params["nu1"] == 500.0 and ie.params["nu2"] == 2500.0 and ie.y0 is None
+    # the validation scenarios run only the solvers they name
+    sweep = next(s for s in paper.scenarios if s.name.startswith("ht-sweep/"))
+    assert {s.label for s in paper.solvers_of(sweep)} == {"z-rnn", "ie-rnn", "exact"}
 
 
 def test_expansion_and_ids():

@@ -1,0 +1,293 @@
+"""Validation: the run against the paper, the theory and the authors' own simulation.
+
+``ndqp validate DIR`` computes what the run's tables cannot hold (the synthetic-problem
+theory checks and the authors-code comparison) into DIR/validation.json; the report's
+Validation section combines it with the run's validation cells (the paper matrix's
+``ht-sweep/``, ``theory/`` and ``period/`` scenarios).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+import solvers
+from bench.store import atomic_write_bytes
+from problems import noise as noise_registry
+from problems import robots, synthetic
+from solvers.activations import Activation
+
+VALIDATION = "validation.json"
+TOLERANCE = 0.05  # theory checks: predicted against measured within 5 percent
+
+#: What the paper reports (REFERENCE.md section 7), for the comparison table.
+PAPER = {
+    ("repetitive-motion", "z-rnn"): "max about 0.015 m, growing",
+    ("repetitive-motion", "ie-rnn"): "about ten times smaller than Z-RNN's, tending to zero",
+    ("hybrid-torque", "z-rnn"): "error norm near 0.024 m",
+    ("hybrid-torque", "ie-rnn"): "max under 0.015 m, decreasing to zero",
+}
+
+
+# -- theory ------------------------------------------------------------------------------
+
+
+def predicted_residual(
+    design: str, noise: str, norm_c: float, nu1: float, nu2: float, slope0: float, t: float
+) -> float:
+    """Steady-state ||E|| of the linearised error dynamics (REFERENCE.md section 4).
+
+    Z-RNN, constant c: ||c|| / (nu1 phi'(0)); Z-RNN, c t: ||c|| (t / k - 1 / k^2) with
+    k = nu1 phi'(0) (growing like t); IE-RNN, constant: 0; IE-RNN, c t: ||c|| / nu2.
+    """
+    k = nu1 * slope0
+    if design == "z-rnn":
+        return norm_c / k if noise == "constant" else norm_c * (t / k - 1 / k**2)
+    return 0.0 if noise == "constant" else norm_c / nu2
+
+
+def growth_ratio(nu1: float, slope0: float, t: float) -> float:
+    """||E(t)|| / ||E(t/2)|| of the Z-RNN under linear noise, (t/k - 1/k^2) / (t/(2k) - 1/k^2):
+    about 2, the check that the residual grows like t (whatever its scale)."""
+    k = nu1 * slope0
+    return (t / k - 1 / k**2) / (t / (2 * k) - 1 / k**2)
+
+
+def _check(predicted: float, measured: float, reference: float) -> tuple[float, bool]:
+    """Relative error (against the reference scale when the prediction is 0) and pass."""
+    scale = predicted if predicted > 0 else reference
+    error = abs(measured - predicted) / scale
+    return float(error), bool(error <= TOLERANCE)
+
+
+def synthetic_theory(h: float = 1e-3, duration: float = 10.0) -> list[dict[str, Any]]:
+    """The four steady states on the zhang-li problem, linear and power-sigmoid
+    activations, nu1 = 20 and nu2 = 100 (critically damped), started at the exact
+    solution; large noises so that the steady states dominate the discretisation error.
+    For the Z-RNN under linear noise the check is the growth ||E(T)|| / ||E(T/2)||."""
+    nu1, nu2 = 20.0, 100.0
+    problem = synthetic.load("zhang-li")
+    steps = [problem.pose(k * h) for k in range(round(duration / h) + 1)]
+    half = len(steps) // 2
+    rows = []
+    for activation in ("linear", "power-sigmoid"):
+        slope0 = Activation(activation).slope0
+        for noise_kind, scale in (("constant", 2.0), ("linear", 10.0)):
+            signal = noise_registry.load(noise_kind, scale=scale, channel="rate")
+            norm_c = float(np.linalg.norm(signal.sample(1.0, 3)))
+            z_prediction = predicted_residual(
+                "z-rnn", noise_kind, norm_c, nu1, nu2, slope0, duration
+            )
+            for design in ("z-rnn", "ie-rnn"):
+                gains = {"nu1": nu1} | ({"nu2": nu2} if design == "ie-rnn" else {})
+                solver = solvers.load(design, activation=activation, **gains)
+                solver.reset(steps[0], y0="exact")
+                trace = []
+                for step in steps:
+                    result = solver.solve(signal.apply(step), h)
+                    trace.append(step.kkt_residual(result.x, result.lam))
+                predicted = predicted_residual(
+                    design, noise_kind, norm_c, nu1, nu2, slope0, duration
+                )
+                measured, reference, check = trace[-1], z_prediction, "value"
+                if design == "z-rnn" and noise_kind == "linear":
+                    predicted = reference = growth_ratio(nu1, slope0, duration)
+                    measured, check = trace[-1] / trace[half], "growth"
+                error, ok = _check(predicted, measured, reference)
+                rows.append(
+                    {
+                        "problem": "zhang-li",
+                        "solver": design,
+                        "activation": activation,
+                        "noise": f"{noise_kind} x{scale:g}",
+                        "t": duration,
+                        "check": check,
+                        "predicted": predicted,
+                        "measured": float(measured),
+                        "error": error,
+                        "ok": ok,
+                    }
+                )
+    return rows
+
+
+def robot_theory(
+    summary: pd.DataFrame, meta: dict, steps: pd.DataFrame | None = None
+) -> list[dict[str, Any]]:
+    """The same checks on the robot, from the run's lockstep ``theory/`` cells: ||A Y - Z||
+    at the last step, t = T; for the Z-RNN under linear noise the growth
+    ||E(T)|| / ||E(T/2)|| from the recorded steps (skipped without them)."""
+    from bench.scenarios import scenario_of
+
+    specs = {s["label"]: s for s in meta["matrix"]["solvers"]}
+    rows = []
+    for _, row in summary[summary["cell"].str.startswith("theory/")].sort_values("cell").iterrows():
+        spec = specs[row["solver"]]
+        p, design = spec["params"], spec["name"]
+        activation = Activation(
+            p.get("activation", "power-sigmoid"), p.get("xi", 1.0), p.get("p", 1)
+        )
+        duration = scenario_of(meta, row["cell"]).duration
+        size = robots.load(row["robot"]).n + 3
+        signal = noise_registry.load(row["noise"], scale=row["scale"], channel=row["channel"])
+        norm_c = float(np.linalg.norm(signal.sample(1.0, size)))
+        nu1, nu2 = float(p.get("nu1", 500.0)), float(p.get("nu2", 2500.0))
+        predicted = predicted_residual(
+            design, row["noise"], norm_c, nu1, nu2, activation.slope0, duration
+        )
+        reference = predicted_residual(
+            "z-rnn", row["noise"], norm_c, nu1, nu2, activation.slope0, duration
+        )
+        measured, check = float(row["residual_final"]), "value"
+        if design == "z-rnn" and row["noise"] == "linear":
+            if steps is None:
+                continue
+            trace = steps[steps["cell"] == row["cell"]]
+            at_half = trace["residual"].iloc[
+                int(np.argmin(np.abs(trace["t"].to_numpy() - duration / 2)))
+            ]
+            predicted = reference = growth_ratio(nu1, activation.slope0, duration)
+            measured, check = measured / float(at_half), "growth"
+        error, ok = _check(predicted, measured, reference)
+        rows.append(
+            {
+                "problem": f"{row['scheme']} / {row['robot']} (lockstep)",
+                "solver": row["solver"],
+                "activation": activation.name,
+                "noise": f"{row['noise']} x{row['scale']:g}",
+                "t": duration,
+                "check": check,
+                "predicted": predicted,
+                "measured": measured,
+                "error": error,
+                "ok": ok,
+            }
+        )
+    return rows
+
+
+# -- paper, sweep, discretisation (from the run) -------------------------------------------
+
+
+def paper_rows(summary: pd.DataFrame) -> list[dict[str, Any]]:
+    """Z-RNN and IE-RNN in the paper's two experiments (closed loop, harmonic 1.5, rate)."""
+    rows = []
+    main = summary[
+        (summary["mode"] == "closed-loop")
+        & (summary["noise"] == "harmonic")
+        & ~summary["cell"].str.contains("sweep|period", regex=True)
+    ]
+    for scheme in ("repetitive-motion", "hybrid-torque"):
+        cells = main[main["scheme"] == scheme].set_index("solver_name")
+        if not {"z-rnn", "ie-rnn"} <= set(cells.index):
+            continue
+        z_final = cells.loc["z-rnn", "pos_err_final"]
+        for name in ("z-rnn", "ie-rnn"):
+            row = cells.loc[name]
+            rows.append(
+                {
+                    "scheme": scheme,
+                    "path": row["path"],
+                    "solver": name,
+                    "pos_err_max": row["pos_err_max"],
+                    "pos_err_final": row["pos_err_final"],
+                    "drift_final": row["drift_final"],
+                    "final_ratio_z_over_this": z_final / row["pos_err_final"],
+                    "paper": PAPER[(scheme, name)],
+                }
+            )
+    return rows
+
+
+def sweep_rows(summary: pd.DataFrame, meta: dict) -> list[dict[str, Any]]:
+    """The Hybrid Torque gain sweep, with the default gains' row from the main scenario."""
+    gains = {s["name"]: s["gains"] for s in meta["matrix"]["scenarios"]}
+    rows = []
+    sweep = summary[summary["cell"].str.startswith("ht-sweep/")]
+    default = summary[
+        (summary["scheme"] == "hybrid-torque")
+        & (summary["mode"] == "closed-loop")
+        & (summary["noise"] == "harmonic")
+        & ~summary["cell"].str.startswith("ht-sweep/")
+        & summary["solver_name"].isin(["z-rnn", "ie-rnn", "exact"])
+    ]
+    for frame, label in ((sweep, None), (default, "default")):
+        for _, row in frame.iterrows():
+            name = row["cell"].split("/harmonic")[0]
+            g = gains.get(name, {}) if label is None else {"alpha": 20.0, "beta": 100.0}
+            rows.append(
+                {
+                    "alpha": g.get("alpha", 20.0),
+                    "beta": g.get("beta", 100.0),
+                    "solver": row["solver"],
+                    "pos_err_max": row["pos_err_max"],
+                    "pos_err_final": row["pos_err_final"],
+                    "drift_final": row["drift_final"],
+                    "status": row["status"],
+                }
+            )
+    return sorted(rows, key=lambda r: (r["alpha"], r["beta"], r["solver"]))
+
+
+def discretisation_rows(summary: pd.DataFrame, meta: dict) -> list[dict[str, Any]]:
+    """Repetitive Motion, harmonic noise, closed loop, at every control period of the run,
+    with the observed order from successive differences of pos_err_max."""
+    periods = {s["name"]: s["period"] for s in meta["matrix"]["scenarios"]}
+    frame = summary[
+        (summary["scheme"] == "repetitive-motion")
+        & (summary["mode"] == "closed-loop")
+        & (summary["noise"] == "harmonic")
+        & summary["solver_name"].isin(["z-rnn", "ie-rnn", "exact"])
+    ]
+    rows = []
+    for _, row in frame.iterrows():
+        name = row["cell"].split("/harmonic")[0]
+        rows.append(
+            {
+                "period_ms": 1e3 * periods.get(name, 1e-3),
+                "solver": row["solver"],
+                "status": row["status"],
+                "steps": int(row["steps"]),
+                "pos_err_max": row["pos_err_max"],
+                "message": row["message"],
+            }
+        )
+    rows.sort(key=lambda r: (r["solver"], -r["period_ms"]))
+    for solver in {r["solver"] for r in rows}:
+        mine = [r for r in rows if r["solver"] == solver and r["status"] == "ok"]
+        for a, b, c in zip(mine, mine[1:], mine[2:], strict=False):
+            d1, d2 = (
+                abs(a["pos_err_max"] - b["pos_err_max"]),
+                abs(b["pos_err_max"] - c["pos_err_max"]),
+            )
+            b["order"] = float(np.log2(d1 / d2)) if d1 > 0 and d2 > 0 else float("nan")
+    return rows
+
+
+# -- the file ------------------------------------------------------------------------------
+
+
+def compute(directory: str | Path) -> Path:
+    """Run the checks that need computing and write DIR/validation.json."""
+    from bench import authors
+
+    directory = Path(directory)
+    results = {
+        "synthetic_theory": synthetic_theory(),
+        "authors_code": [authors.compare(e, kind) for e in (1, 2) for kind in ("harmonic", "none")],
+        "tolerance": TOLERANCE,
+    }
+    path = directory / VALIDATION
+    atomic_write_bytes(path, (json.dumps(results, indent=2, sort_keys=True) + "\n").encode())
+    return path
+
+
+def load(directory: str | Path) -> dict[str, Any] | None:
+    path = Path(directory) / VALIDATION
+    if not path.is_file():
+        return None
+    return json.loads(path.read_text(encoding="utf-8"))
