@@ -92,6 +92,7 @@ def _split(value: str | None) -> list[str] | None:
 @click.option("--connect-timeout", type=float, default=10.0, show_default=True,
               help="Seconds to wait for a Dask scheduler.")  # fmt: skip
 @click.option("--resume", is_flag=True, help="Complete a run in --out, skipping finished cells.")
+@click.option("--overwrite", is_flag=True, help="Replace a previous run in --out (only its files).")
 @click.option("--solvers", "solver_filter", default=None, help="Comma-separated solver labels.")
 @click.option("--schemes", "scheme_filter", default=None, help="Comma-separated scheme names.")
 @click.option("--noises", "noise_filter", default=None, help="Comma-separated noise kinds.")
@@ -100,8 +101,8 @@ def _split(value: str | None) -> list[str] | None:
 @click.option("--period", type=float, default=None, help="Override the control period [s].")
 @click.option("--quiet", is_flag=True, help="No progress line.")
 @click.option("--no-report", is_flag=True, help="Do not write report.md at the end.")
-def run_command(matrix, out, jobs, executor, scheduler, connect_timeout, resume, solver_filter, scheme_filter,
-                noise_filter, mode_filter, duration, period, quiet, no_report) -> None:  # fmt: skip
+def run_command(matrix, out, jobs, executor, scheduler, connect_timeout, resume, overwrite, solver_filter,
+                scheme_filter, noise_filter, mode_filter, duration, period, quiet, no_report) -> None:  # fmt: skip
     """Run a benchmark MATRIX (a shipped name or a TOML file; default: paper)."""
     from bench import run as runner
 
@@ -112,7 +113,7 @@ def run_command(matrix, out, jobs, executor, scheduler, connect_timeout, resume,
     resume_hint = _resume_command(out)
     try:
         report = runner.run(
-            chosen, out, executor=executor, jobs=jobs, scheduler=scheduler, resume=resume,
+            chosen, out, executor=executor, jobs=jobs, scheduler=scheduler, resume=resume, overwrite=overwrite,
             progress=None if quiet else sys.stderr, connect_timeout=connect_timeout,
         )  # fmt: skip
     except KeyboardInterrupt:

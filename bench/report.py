@@ -309,6 +309,30 @@ def _pct(value: float) -> str:
     return f"{100 * value:.2g}%"
 
 
+def _paper_reading(paper: list[dict]) -> str:
+    """What the comparison with the paper says, from the numbers."""
+    by = {(r["scheme"], r["solver"]): r for r in paper}
+    lines = []
+    rm_z, rm_ie = by.get(("repetitive-motion", "z-rnn")), by.get(("repetitive-motion", "ie-rnn"))
+    if rm_z and rm_ie:
+        lines.append(
+            f"Repetitive Motion: the Z-RNN's maximum error {fmt(rm_z['pos_err_max'])} m against the paper's about "
+            f"0.015 m; the IE-RNN's maximum is {fmt(rm_z['pos_err_max'] / rm_ie['pos_err_max'])} times smaller "
+            f"(paper: about ten) and its final error {fmt(rm_ie['final_ratio_z_over_this'])} times smaller."
+        )
+    ht_z, ht_ie = by.get(("hybrid-torque", "z-rnn")), by.get(("hybrid-torque", "ie-rnn"))
+    if ht_z and ht_ie:
+        lines.append(
+            f"Hybrid Torque: with the default gains the errors are far below the paper's (Z-RNN "
+            f"{fmt(ht_z['pos_err_max'])} m against about 0.024 m; IE-RNN {fmt(ht_ie['pos_err_max'])} m): the "
+            "position feedback beta (R - F) in b, which the paper's printed constraint lacks, corrects what the "
+            "noise integrates; the sweep below shows the paper's magnitude returning as the feedback is removed. "
+            f"The joints end {fmt(ht_z['drift_final'])} rad (Z-RNN) and {fmt(ht_ie['drift_final'])} rad (IE-RNN) "
+            "from theta0; the butterfly itself ends size/32 away from its start, so an exact return is impossible."
+        )
+    return "\n\n".join(lines)
+
+
 def validation_section(
     summary: pd.DataFrame, meta: dict, data: dict | None, steps: pd.DataFrame | None = None
 ) -> str:
@@ -349,6 +373,7 @@ def validation_section(
                 rows,
             )
         )
+        parts.append("\n" + _paper_reading(paper))
     sweep = validation.sweep_rows(summary, meta)
     if sweep:
         parts.append("\n### Hybrid Torque: how the result moves with the gains\n")
@@ -382,6 +407,16 @@ def validation_section(
                 rows,
             )
         )
+        z_rows = [r for r in sweep if r["solver"] == "z-rnn"]
+        if z_rows:
+            parts.append(
+                "\nZ-RNN max position error by gains: "
+                + "; ".join(
+                    f"alpha {fmt(r['alpha'])}, beta {fmt(r['beta'])}: {fmt(r['pos_err_max'])} m"
+                    for r in z_rows
+                )
+                + ". The paper's 0.024 m lies in the range of the weak-feedback rows."
+            )
     theory = (data or {}).get("synthetic_theory", []) + validation.robot_theory(
         summary, meta, steps
     )
@@ -441,7 +476,7 @@ def validation_section(
                 r["solver"],
                 r["status"],
                 str(r["steps"]),
-                fmt(r["pos_err_max"]),
+                f"{r['pos_err_max']:.6g}",
                 fmt(r.get("order")),
                 r["message"][:90] or "–",
             ]

@@ -96,6 +96,7 @@ def run(
     scheduler: str | None = None,
     resume: bool = False,
     progress: TextIO | None = sys.stderr,
+    overwrite: bool = False,
     connect_timeout: float = 10.0,
 ) -> RunReport:
     """Run every unfinished cell of ``matrix`` into ``out`` and consolidate the tables.
@@ -116,7 +117,7 @@ def run(
         )
     directory = RunDirectory(Path(out))
     matrix_hash = matrix.hash
-    done = directory.open(matrix_hash, matrix.name, resume)
+    done = directory.open(matrix_hash, matrix.name, resume, overwrite)
     report = RunReport(directory.path, skipped=sorted(done))
     pending = matrix.jobs(done)
     bar = Progress(sum(len(j.solvers) for j in pending), sum(j.steps for j in pending), progress)
@@ -139,6 +140,8 @@ def run(
     # The executor is started before anything is written: an unreachable scheduler
     # leaves no run directory behind.
     with executors.executor(executor, jobs, scheduler, connect_timeout) as submit_all:
+        if overwrite:
+            directory.clear()
         meta = (directory.read_meta() if done else None) or run_meta.collect(matrix, executor, jobs)
         meta.update(executor=executor, jobs=jobs, complete=False, resumed=bool(done), finished=None)
         directory.path.mkdir(parents=True, exist_ok=True)

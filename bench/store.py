@@ -123,18 +123,32 @@ class RunDirectory:
         text = json.dumps(meta, indent=2, sort_keys=True, default=str) + "\n"
         atomic_write_bytes(self.path / META, text.encode())
 
-    def open(self, matrix_hash: str, matrix_name: str, resume: bool) -> set[str]:
+    #: What a run writes into its directory (``--overwrite`` removes these and nothing else).
+    RUN_FILES = (META, STEPS, SUMMARY, SUMMARY_CSV, "report.md", "validation.json")
+    RUN_DIRS = (SHARDS, "figures")
+
+    def open(
+        self, matrix_hash: str, matrix_name: str, resume: bool, overwrite: bool = False
+    ) -> set[str]:
         """Check that the run may write here; return the ids of finished cells.
+
+        With ``overwrite`` a previous run here counts as absent; the caller removes its
+        files with :meth:`clear` once the new run can start. A directory that holds no
+        ndqp run is never cleared.
 
         Raises
         ------
         ConfigError
             If the path is a file, holds something else, holds another matrix's run,
-            or holds this run and ``resume`` is false.
+            or holds this run and neither ``resume`` nor ``overwrite`` is given.
         """
+        if resume and overwrite:
+            raise ConfigError("--resume and --overwrite exclude each other")
         if self.path.exists() and not self.path.is_dir():
             raise ConfigError(f"--out {self.path}: is a file; give a directory")
         meta = self.read_meta() if self.path.is_dir() else None
+        if meta is not None and overwrite:
+            return set()
         if meta is None:
             if self.path.is_dir() and any(self.path.iterdir()):
                 raise ConfigError(
@@ -145,7 +159,7 @@ class RunDirectory:
             raise ConfigError(
                 f"--out {self.path}: holds a run of matrix {meta.get('matrix_name')!r} "
                 f"(hash {meta.get('matrix_hash')}), not of {matrix_name!r} with these settings "
-                f"(hash {matrix_hash}); choose another --out, runs are never mixed"
+                f"(hash {matrix_hash}); runs are never mixed: choose another --out, or replace it with --overwrite"
             )
         if not resume:
             raise ConfigError(
@@ -153,6 +167,18 @@ class RunDirectory:
                 "pass --resume to complete it, or choose another --out"
             )
         return self.finished(matrix_hash)
+
+    def clear(self) -> None:
+        """Remove a previous run's files (only what a run writes)."""
+        import shutil
+
+        if self.read_meta() is None:
+            return
+
+        for name in self.RUN_FILES:
+            (self.path / name).unlink(missing_ok=True)
+        for name in self.RUN_DIRS:
+            shutil.rmtree(self.path / name, ignore_errors=True)
 
     # -- shards -------------------------------------------------------------------------
 

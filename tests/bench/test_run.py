@@ -174,3 +174,16 @@ def test_foreign_or_truncated_tables_are_refused(quick_run, tmp_path):
 
 def quick_run_hash(report) -> str:
     return store.RunDirectory(report.directory).read_meta()["matrix_hash"]
+
+
+def test_overwrite_replaces_only_a_runs_files(quick_run, tmp_path):
+    other = matrix.load("quick").select(solvers=["exact"], modes=["lockstep"])
+    copy = tmp_path / "copy"
+    shutil.copytree(quick_run.directory, copy)
+    (copy / "notes.txt").write_text("mine")
+    with pytest.raises(ConfigError, match="--resume and --overwrite exclude each other"):
+        run.run(other, copy, executor="serial", resume=True, overwrite=True, progress=None)
+    report = run.run(other, copy, executor="serial", overwrite=True, progress=None)
+    assert len(report.summary) == len(other.cells) == 4
+    assert (copy / "notes.txt").read_text() == "mine"
+    assert len(list((copy / store.SHARDS).glob("*.summary.parquet"))) == 4

@@ -1,0 +1,138 @@
+"""Validation against the paper, the theory and the authors' own simulation.
+
+The committed-run checks read results/latest (the reference run of the paper matrix);
+the fresh checks run the harness and the authors-code preset here.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bench import authors, matrix, run, store, validation
+
+ROOT = Path(__file__).parents[2]
+LATEST = ROOT / "results" / "latest"
+
+
+@pytest.fixture(scope="module")
+def committed():
+    meta, summary = store.load_run(LATEST)
+    return meta, summary
+
+
+def test_synthetic_theory_within_five_percent():
+    rows = validation.synthetic_theory()
+    assert len(rows) == 8
+    bad = [r for r in rows if not r["ok"]]
+    assert not bad, bad
+
+
+def test_authors_code_reproduces_the_stored_run():
+    """With the paper's harmonic noise the preset reproduces the authors' INITdata
+    (measured 2.8e-7 and 5.0e-7 rad); without noise it does not, so the check can fail."""
+    for experiment in (1, 2):
+        with_noise = authors.compare(experiment, "harmonic")
+        assert with_noise["max_joint_angle_diff_rad"] < 1e-5
+        assert with_noise["max_pos_err_diff_m"] < 1e-6
+        assert with_noise["their_max_pos_err_m"] == pytest.approx(1.86e-3, abs=1e-5)  # REFERENCE.md
+    assert authors.compare(1, "none")["max_joint_angle_diff_rad"] > 1e-3
+
+
+MAIN = ("repetitive-motion/jaco2/starfish/", "hybrid-torque/jaco2-exp2/butterfly/")
+
+
+def _claims(summary):
+    main = summary[summary["cell"].str.startswith(MAIN) & (summary["mode"] == "closed-loop")]
+    return main.set_index(["scheme", "noise", "solver_name"])
+
+
+def _check_claims(summary, schemes=("repetitive-motion", "hybrid-torque")):
+    cells = _claims(summary)
+    for scheme in schemes:
+        for noise in ("harmonic", "linear"):
+            if (scheme, noise, "z-rnn") not in cells.index:
+                continue
+            z = cells.loc[(scheme, noise, "z-rnn"), "pos_err_final"]
+            ie = cells.loc[(scheme, noise, "ie-rnn"), "pos_err_final"]
+            assert ie * 5 <= z, f"{scheme}/{noise}: IE-RNN final {ie:.3g} m, Z-RNN final {z:.3g} m"
+        exact = cells.loc[(scheme, "none", "exact"), "pos_err_max"]
+        for name in ("z-rnn", "ie-rnn"):
+            neural = cells.loc[(scheme, "none", name), "pos_err_max"]
+            assert neural <= 1.1 * exact + 1e-6, (
+                f"{scheme}/{name} without noise: {neural:.3g} m vs exact {exact:.3g} m"
+            )
+
+
+def test_paper_claims_hold_in_the_committed_run(committed):
+    _check_claims(committed[1])
+
+
+CLAIMS = {
+    "name": "claims",
+    "settings": {"period": 0.001, "duration": 8.0, "record_every": 1000, "warmup_steps": 0},
+    "scenarios": [
+        {"scheme": "repetitive-motion", "robot": "jaco2", "path": "starfish", "gains": {"kappa": 6.0},
+         "noises": [{"kind": "harmonic", "scale": 1.5}, {"kind": "linear"}, {"kind": "none"}]},
+        {"scheme": "hybrid-torque", "robot": "jaco2-exp2", "path": "butterfly",
+         "noises": [{"kind": "harmonic", "scale": 1.5}, {"kind": "linear"}, {"kind": "none"}]},
+    ],
+    "solvers": [
+        {"name": "z-rnn", "params": {"nu1": 500.0}},
+        {"name": "ie-rnn", "params": {"nu1": 500.0, "nu2": 2500.0}},
+        {"name": "exact"},
+    ],
+}  # fmt: skip
+
+
+def test_paper_claims_fresh_repetitive_motion(tmp_path):
+    """Always on: the first experiment run here (about 10 s)."""
+    claims = matrix.parse(CLAIMS).select(schemes=["repetitive-motion"])
+    report = run.run(claims, tmp_path / "claims", executor="process", jobs=2, progress=None)
+    _check_claims(report.summary, schemes=("repetitive-motion",))
+
+
+@pytest.mark.slow
+def test_paper_claims_fresh_both_schemes(tmp_path):
+    report = run.run(
+        matrix.parse(CLAIMS), tmp_path / "claims", executor="process", jobs=2, progress=None
+    )
+    _check_claims(report.summary)
+
+
+def test_robot_theory_within_five_percent_in_the_committed_run(committed):
+    meta, summary = committed
+    steps = store.load_steps(LATEST, meta) if (LATEST / store.STEPS).is_file() else None
+    rows = validation.robot_theory(summary, meta, steps)
+    assert len(rows) >= 12
+    bad = [(r["problem"], r["solver"], r["noise"], r["error"]) for r in rows if not r["ok"]]
+    assert not bad, bad
+
+
+def test_discretisation_in_the_committed_run(committed):
+    meta, summary = committed
+    rows = validation.discretisation_rows(summary, meta)
+    by = {(r["solver"], r["period_ms"]): r for r in rows}
+    for name in ("z-rnn", "ie-rnn"):
+        # 4 ms: h nu1 phi'(0) = 2.16 > 2, reported as diverged, not as numbers
+        assert (
+            by[(name, 4.0)]["status"] == "diverged"
+            and "h nu1 phi'(0) = 2.16" in by[(name, 4.0)]["message"]
+        )
+        errors = [by[(name, h)]["pos_err_max"] for h in (2.0, 1.0, 0.5, 0.25)]
+        steps = np.abs(np.diff(errors))
+        assert np.all(steps[1:] < steps[:-1]), errors  # the results converge as h shrinks
+    exact = [by[("exact", h)]["pos_err_max"] for h in (4.0, 2.0, 1.0, 0.5, 0.25)]
+    np.testing.assert_allclose(
+        np.array(exact[:-1]) / np.array(exact[1:]), 2.0, rtol=0.05
+    )  # first order
+
+
+def test_committed_report_has_the_validation_section():
+    text = (LATEST / "report.md").read_text()
+    for heading in ("## Validation", "### Against the paper", "### Hybrid Torque: how the result moves",
+                    "### Against the theory", "### Discretisation", "### Against the authors' simulation"):  # fmt: skip
+        assert heading in text, heading
+    assert (LATEST / validation.VALIDATION).is_file()
