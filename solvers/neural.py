@@ -188,7 +188,9 @@ class ZRNN(Solver):
         error_norm = float(np.linalg.norm(a @ y - z))
         if not (np.isfinite(error_norm) and error_norm <= self.divergence_bound):
             bound = self.divergence_bound
-            self._halted = f"{self.name} diverged at t={step.t:.6g} s: ||E|| = {error_norm:.3g} > {bound:g}"
+            self._halted = (
+                f"{self.name} diverged at t={step.t:.6g} s: ||E|| = {error_norm:.3g} > {bound:g}"
+            )
             return Result.failure(step, self._halted, status="diverged")
         dt = h / self.substeps
         t = step.t
