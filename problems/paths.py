@@ -17,36 +17,40 @@ that R(0) = origin: R(t) = origin + c(phi(t)) - c(0).
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from problems.errors import ConfigError
 from problems.registry import Registry
 
-#: A curve returns c, c', c'', c''' with respect to phi, each (3,), for a unit size.
-CurveFunction = Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
+#: A planar curve of unit size returns (x, dx, ddx, dddx) and (y, dy, ddy, dddy): its
+#: derivatives with respect to phi, as floats (z = 0).
+CurveFunction = Callable[[float], tuple[tuple[float, ...], tuple[float, ...]]]
 
 
-def _planar(x: tuple[float, ...], y: tuple[float, ...]) -> tuple[np.ndarray, ...]:
-    return tuple(np.array([xi, yi, 0.0]) for xi, yi in zip(x, y, strict=True))
+def _planar(
+    x: tuple[float, ...], y: tuple[float, ...]
+) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    return x, y
 
 
-def starfish(phi: float) -> tuple[np.ndarray, ...]:
+def starfish(phi: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """x = cos phi + cos(4 phi)/4 - 5/4, y = sin phi - sin(4 phi)/4 (unit size)."""
-    c1, s1, c4, s4 = np.cos(phi), np.sin(phi), np.cos(4 * phi), np.sin(4 * phi)
+    c1, s1, c4, s4 = math.cos(phi), math.sin(phi), math.cos(4 * phi), math.sin(4 * phi)
     x = (c1 + c4 / 4 - 1.25, -s1 - s4, -c1 - 4 * c4, s1 + 16 * s4)
     y = (s1 - s4 / 4, c1 - c4, -s1 + 4 * s4, -c1 + 16 * c4)
     return _planar(x, y)
 
 
-def butterfly(phi: float) -> tuple[np.ndarray, ...]:
+def butterfly(phi: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """Temple Fay's butterfly: f = e^cos phi - 2 cos 4phi - sin^5(phi/12),
     x = sin(phi) f, y = cos(phi) f (unit size)."""
-    s1, c1 = np.sin(phi), np.cos(phi)
-    e = np.exp(c1)
-    s4, c4 = np.sin(4 * phi), np.cos(4 * phi)
-    su, cu = np.sin(phi / 12), np.cos(phi / 12)
+    s1, c1 = math.sin(phi), math.cos(phi)
+    e = math.exp(c1)
+    s4, c4 = math.sin(4 * phi), math.cos(4 * phi)
+    su, cu = math.sin(phi / 12), math.cos(phi / 12)
     f = (
         e - 2 * c4 - su**5,
         -s1 * e + 8 * s4 - (5 / 12) * su**4 * cu,
@@ -71,15 +75,15 @@ def butterfly(phi: float) -> tuple[np.ndarray, ...]:
     return _planar(x, y)
 
 
-def circle(phi: float) -> tuple[np.ndarray, ...]:
+def circle(phi: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """x = cos phi - 1, y = sin phi: a circle of unit radius through the origin."""
-    c, s = np.cos(phi), np.sin(phi)
+    c, s = math.cos(phi), math.sin(phi)
     return _planar((c - 1, -s, -c, s), (s, c, -s, -c))
 
 
-def lissajous(phi: float) -> tuple[np.ndarray, ...]:
+def lissajous(phi: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """x = sin(3 phi), y = sin(2 phi): a closed 3:2 Lissajous figure (unit size)."""
-    s3, c3, s2, c2 = np.sin(3 * phi), np.cos(3 * phi), np.sin(2 * phi), np.cos(2 * phi)
+    s3, c3, s2, c2 = math.sin(3 * phi), math.cos(3 * phi), math.sin(2 * phi), math.cos(2 * phi)
     return _planar((s3, 3 * c3, -9 * s3, -27 * c3), (s2, 2 * c2, -4 * s2, -8 * c2))
 
 
@@ -106,35 +110,44 @@ class Path:
     duration: float
     size: float
     origin: np.ndarray
+    _start: tuple[float, float] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        # R(0) = origin: the curve's value at phi = 0 is subtracted (computed once).
+        x, y = self.curve(0.0)
+        object.__setattr__(self, "_start", (x[0], y[0]))
 
     def _time_map(self, t: float) -> tuple[float, float, float, float]:
         """phi and its first three time derivatives [rad, rad/s, rad/s^2, rad/s^3]."""
-        w = np.pi / self.duration
-        phi = 2 * np.pi * np.sin(w * t / 2) ** 2
-        dphi = np.pi * w * np.sin(w * t)
-        ddphi = np.pi * w**2 * np.cos(w * t)
-        dddphi = -np.pi * w**3 * np.sin(w * t)
-        return phi, dphi, ddphi, dddphi
+        w = math.pi / self.duration
+        s_half = math.sin(w * t / 2)
+        s, c = math.sin(w * t), math.cos(w * t)
+        phi = 2 * math.pi * s_half * s_half
+        return phi, math.pi * w * s, math.pi * w * w * c, -math.pi * w**3 * s
 
-    def _derivatives(self, t: float) -> tuple[np.ndarray, ...]:
+    def derivatives(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """R, dR/dt, d2R/dt2 and d3R/dt3 at time t [s], each (3,) [m, m/s, m/s^2, m/s^3]."""
         phi, d1, d2, d3 = self._time_map(float(t))
-        c0, c1, c2, c3 = self.curve(phi)
-        start = self.curve(0.0)[0]
         s = self.size
-        r = self.origin + s * (c0 - start)
-        dr = s * c1 * d1
-        ddr = s * (c2 * d1**2 + c1 * d2)
-        dddr = s * (c3 * d1**3 + 3 * c2 * d1 * d2 + c1 * d3)
+        rows = [[0.0, 0.0, 0.0] for _ in range(4)]
+        # Faa di Bruno in floats: numpy on 3-vectors costs more than the arithmetic.
+        for axis, c in enumerate(self.curve(phi)):
+            rows[0][axis] = s * (c[0] - self._start[axis])
+            rows[1][axis] = s * c[1] * d1
+            rows[2][axis] = s * (c[2] * d1 * d1 + c[1] * d2)
+            rows[3][axis] = s * (c[3] * d1**3 + 3 * c[2] * d1 * d2 + c[1] * d3)
+        r, dr, ddr, dddr = np.array(rows)
+        r += self.origin
         return r, dr, ddr, dddr
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """R(t), dR/dt, d2R/dt2 at time t [s]: (3,) each [m, m/s, m/s^2]."""
-        r, dr, ddr, _ = self._derivatives(t)
+        r, dr, ddr, _ = self.derivatives(t)
         return r, dr, ddr
 
     def jerk(self, t: float) -> np.ndarray:
         """d3R/dt3 at time t, (3,) [m/s^3]."""
-        return self._derivatives(t)[3]
+        return self.derivatives(t)[3]
 
 
 #: name -> (curve, the paper's size [m] or a sensible one, description)

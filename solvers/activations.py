@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import math
+
 import numpy as np
 
 from problems.errors import ConfigError
@@ -49,9 +51,10 @@ class Activation:
             return u
         if self.name == "power-sigmoid":
             # (1 + e^-xi)/(1 - e^-xi) * (1 - e^(-xi u))/(1 + e^(-xi u)) = c tanh(xi u / 2)
-            c = (1 + np.exp(-self.xi)) / (1 - np.exp(-self.xi))
-            inner = c * np.tanh(self.xi * u / 2)
-            return np.where(np.abs(u) < 1, inner, u**self.p)
+            c = (1 + math.exp(-self.xi)) / (1 - math.exp(-self.xi))
+            inner = c * np.tanh((self.xi / 2) * u)
+            outer = u if self.p == 1 else u**self.p
+            return np.where(np.abs(u) < 1, inner, outer)
         if self.name == "sinh":
             return np.sinh(self.xi * u)
         return u**self.p  # power

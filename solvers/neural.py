@@ -31,6 +31,7 @@ paper's perturbed model exactly. Explicit Euler is stable only while
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -79,12 +80,14 @@ class ZRNN(Solver):
     hold: str = "first-order"
     divergence_bound: float = 1e6
     _phi: Activation = field(init=False, repr=False)
+    _slope0: float = field(default=1.0, init=False, repr=False)
     _y: np.ndarray | None = field(default=None, init=False, repr=False)
     _integral: np.ndarray | None = field(default=None, init=False, repr=False)
     _halted: str = field(default="", init=False, repr=False)
 
     def __post_init__(self) -> None:
         self._phi = Activation(self.activation, float(self.xi), self.p)
+        self._slope0 = self._phi.slope0
         for gain in self._gain_names():
             value = getattr(self, gain)
             if not (isinstance(value, int | float) and np.isfinite(value) and value > 0):
@@ -185,7 +188,8 @@ class ZRNN(Solver):
         y, integral = self._y, self._integral
         n = step.n
         output = y
-        error_norm = float(np.linalg.norm(a @ y - z))
+        residual = a @ y - z
+        error_norm = math.sqrt(residual @ residual)
         if not (np.isfinite(error_norm) and error_norm <= self.divergence_bound):
             bound = self.divergence_bound
             self._halted = (
@@ -207,7 +211,7 @@ class ZRNN(Solver):
                 y = y + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
                 integral = integral + dt / 6 * (e1 + 2 * e2 + 2 * e3 + e4)
         self._y, self._integral = y, integral
-        if not (np.all(np.isfinite(y)) and np.all(np.isfinite(integral))):
+        if not np.isfinite(y.sum() + integral.sum()):  # a NaN or inf propagates into the sum
             # The output is still valid; the next step reports the divergence.
             self._halted = f"{self.name} diverged at t={step.t + h:.6g} s: non-finite state"
         return Result(output[:n], output[n:], "ok", iterations=self.substeps)
@@ -221,7 +225,7 @@ class ZRNN(Solver):
         """
         bound = 2.0 if self.integrator == "euler" else 2.785
         dt = h / self.substeps
-        product = dt * max(self.gain(t), self.gain(t + h)) * self._phi.slope0
+        product = dt * max(self.gain(t), self.gain(t + h)) * self._slope0
         if product < bound:
             return ""
         name = "explicit Euler" if self.integrator == "euler" else "RK4"

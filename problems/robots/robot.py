@@ -30,6 +30,29 @@ class PointKinematics(NamedTuple):
     jacobian_rate: np.ndarray
 
 
+class Dynamics(NamedTuple):
+    """Joint-space dynamics terms at one state, from one RNEA-derivatives pass.
+
+    Attributes
+    ----------
+    mass
+        M(q), (n, n) [kg m^2].
+    mass_rate
+        dM/dt = C + C' along (q, dq), (n, n).
+    bias
+        h(q, dq) = C dq + g, (n,) [N m].
+    bias_dq, bias_ddq
+        Partial derivatives of h with respect to q and dq, (n, n): dh/dt = bias_dq dq +
+        bias_ddq ddq.
+    """
+
+    mass: np.ndarray
+    mass_rate: np.ndarray
+    bias: np.ndarray
+    bias_dq: np.ndarray
+    bias_ddq: np.ndarray
+
+
 class Robot:
     """A serial arm whose task is the position of one end-effector frame.
 
@@ -83,6 +106,8 @@ class Robot:
         self.q0 = q0
         self.q0.setflags(write=False)
         self.description = description
+        self._lower = np.tril_indices(model.nv, -1)
+        self._zero = np.zeros(model.nv)
 
     @property
     def n(self) -> int:
@@ -127,11 +152,24 @@ class Robot:
 
     # -- dynamics ---------------------------------------------------------------------
 
+    def dynamics(self, q: np.ndarray, dq: np.ndarray) -> Dynamics:
+        """M, dM/dt, h and the derivatives of h in one RNEA-derivatives pass (at zero
+        acceleration, where RNEA returns h) and one Coriolis-matrix pass."""
+        model, data = self.model, self.data
+        q, dq = self._q(q), self._q(dq)
+        dtau_dq, dtau_dv, mass = pin.computeRNEADerivatives(model, data, q, dq, self._zero)
+        bias = data.tau.copy()
+        mass = mass.copy()
+        mass[self._lower] = mass.T[self._lower]
+        coriolis = pin.computeCoriolisMatrix(model, data, q, dq)
+        return Dynamics(mass, coriolis + coriolis.T, bias, dtau_dq.copy(), dtau_dv.copy())
+
     def mass(self, q: np.ndarray) -> np.ndarray:
         """Joint-space inertia matrix M(q), symmetric (n, n) [kg m^2]."""
-        upper = pin.crba(self.model, self.data, self._q(q))
-        # crba fills only the upper triangle.
-        return np.triu(upper) + np.triu(upper, 1).T
+        mass = pin.crba(self.model, self.data, self._q(q)).copy()
+        # crba fills only the upper triangle: mirror it.
+        mass[self._lower] = mass.T[self._lower]
+        return mass
 
     def mass_rate(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """dM/dt along (q, dq) = C + C' with C Pinocchio's Coriolis matrix, (n, n)."""

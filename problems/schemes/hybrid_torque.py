@@ -95,34 +95,33 @@ class HybridTorque(Scheme):
         scheme itself commands)."""
         q, dq = self._state(q, dq)
         robot, mu = self.robot, self.mu
-        r, dr, ddr = self.path(t)
-        dddr = self.path.jerk(t)
+        r, dr, ddr, dddr = self.path.derivatives(t)
         position, jac, jac_rate = robot.point_kinematics(q, dq)
-        mass = robot.mass(q)
-        bias = robot.nonlinear(q, dq)
-        s = (self.xi1 + self.xi2) * dq + self.xi1 * self.xi2 * (q - self.q_ref)
+        mass, mass_rate, bias, bias_dq, bias_ddq = robot.dynamics(q, dq)
+        k1, k2 = self.xi1 + self.xi2, self.xi1 * self.xi2
+        s = k1 * dq + k2 * (q - self.q_ref)
         drift = jac_rate @ dq
-        Q = mu * self._identity + (1 - mu) * mass.T @ mass
-        p = mu * s + (1 - mu) * mass.T @ bias
-        b = ddr - drift + self.alpha * (dr - jac @ dq) + self.beta * (r - position)
+        mass_t = mass.T
+        Q = mu * self._identity + (1 - mu) * (mass_t @ mass)
+        p = mu * s + (1 - mu) * (mass_t @ bias)
+        velocity_error = dr - jac @ dq
+        b = ddr - drift + self.alpha * velocity_error + self.beta * (r - position)
         if ddq is None:
             zeros_n, zeros_mn = np.zeros_like(Q), np.zeros_like(jac)
             ddq = QPStep(t, Q, p, jac, b, zeros_n, p * 0, zeros_mn, b * 0).exact()[0]
         else:
             ddq = robot._q(ddq)
 
-        mass_rate = robot.mass_rate(q, dq)
-        bias_rate = robot.nonlinear_rate(q, dq, ddq)
-        ds = (self.xi1 + self.xi2) * ddq + self.xi1 * self.xi2 * dq
+        bias_rate = bias_dq @ dq + bias_ddq @ ddq
+        ds = k1 * ddq + k2 * dq
         eps = DRIFT_RATE_EPS
         drift_rate = (
             self._drift(q + eps * dq, dq + eps * ddq) - self._drift(q - eps * dq, dq - eps * ddq)
         ) / (2 * eps)
-        dQ = (1 - mu) * (mass_rate.T @ mass + mass.T @ mass_rate)
-        dp = mu * ds + (1 - mu) * (mass_rate.T @ bias + mass.T @ bias_rate)
-        db = (
-            dddr - drift_rate + self.alpha * (ddr - drift - jac @ ddq) + self.beta * (dr - jac @ dq)
-        )
+        cross = mass_rate.T @ mass
+        dQ = (1 - mu) * (cross + cross.T)
+        dp = mu * ds + (1 - mu) * (mass_rate.T @ bias + mass_t @ bias_rate)
+        db = dddr - drift_rate + self.alpha * (ddr - drift - jac @ ddq) + self.beta * velocity_error
         return QPStep(
             t=float(t), Q=Q, p=p, J=jac, b=b, dQ=dQ, dp=dp, dJ=jac_rate, db=db,
             finite_difference=("db: d(dJ dq)/dt",),
