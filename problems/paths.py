@@ -16,8 +16,8 @@ that R(0) = origin: R(t) = origin + c(phi(t)) - c(0).
 
 from __future__ import annotations
 
-from collections.abc import Callable
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np

@@ -7,9 +7,8 @@ h nu1 phi'(0) < 2.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
