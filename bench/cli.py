@@ -183,6 +183,19 @@ def report_command(directory: str, readme: str | None) -> None:
         click.echo(f"{readme}: results block {'updated' if changed else 'already up to date'}")
 
 
+@cli.command("perf")
+@click.option(
+    "--out", default=DEFAULT_OUT, show_default=True, help="Run directory; figures go to OUT/perf/."
+)
+@click.option("--no-cores", is_flag=True, help="Skip the multi-process and Dask measurements.")
+def perf_command(out: str, no_cores: bool) -> None:
+    """Measure the suite's own costs as ratios (pose, neural step, adapters, harness,
+    real-time factor, scaling) and write OUT/perf/perf.csv and perf.md."""
+    from bench.perf import main as perf_main
+
+    perf_main(out, cores=not no_cores)
+
+
 @cli.command("validate")
 @click.argument("directory", type=click.Path(file_okay=False))
 def validate_command(directory: str) -> None:

@@ -536,6 +536,51 @@ def validation_section(
     return "\n".join(parts)
 
 
+def performance_section(directory: Path, meta: dict) -> str:
+    """The suite's own costs (from DIR/perf/, written by ``ndqp perf``)."""
+    perf = directory / "perf"
+    lines = ["## Performance\n"]
+    if meta.get("started") and meta.get("finished"):
+        import datetime as dt
+
+        took = dt.datetime.fromisoformat(meta["finished"]) - dt.datetime.fromisoformat(
+            meta["started"]
+        )
+        lines.append(
+            f"This run took {took.total_seconds() / 60:.1f} min of wall time with {meta.get('jobs')} "
+            f"{meta.get('executor')} workers (target for the default run: under 3 min).\n"
+        )
+    if not (perf / "perf.md").is_file():
+        lines.append("Not measured for this run: `ndqp perf --out DIR` measures it.")
+        return "\n".join(lines)
+    lines.append(
+        "Measured by `ndqp perf` (bench/perf.py): each figure is a ratio to a baseline timed in the same process, "
+        "interleaved, median over rounds.\n"
+    )
+    lines.append((perf / "perf.md").read_text(encoding="utf-8"))
+    steps_csv = perf / "scaling_steps.csv"
+    if steps_csv.is_file():
+        frame = pd.read_csv(steps_csv)
+        rows = [[fmt(r["duration_s"]), str(int(r["steps"])), fmt(r["wall_s"]), fmt(1e6 * r["wall_s"] / r["steps"])]
+                for _, r in frame.iterrows()]  # fmt: skip
+        lines.append(
+            "\nCell cost against the task length (Repetitive Motion, closed loop, ie-rnn):\n"
+        )
+        lines.append(_markdown_table(["duration [s]", "steps", "wall [s]", "us per step"], rows))
+    cores_csv = perf / "scaling_cores.csv"
+    if cores_csv.is_file():
+        frame = pd.read_csv(cores_csv)
+        rows = [
+            [r["executor"], str(int(r["jobs"])), str(int(r["cells"])), fmt(r["wall_s"])]
+            for _, r in frame.iterrows()
+        ]
+        lines.append("\nThe paper matrix shortened to 0.5 s per task, by executor:\n")
+        lines.append(_markdown_table(["executor", "workers", "cells", "wall [s]"], rows))
+    if (perf / "scaling_dof.png").is_file():
+        lines.append("\n![Per-step cost against the number of joints](perf/scaling_dof.png)\n")
+    return "\n".join(lines)
+
+
 # -- assembly --------------------------------------------------------------------------
 
 
@@ -636,7 +681,8 @@ def write_report(directory: str | Path) -> Path:
         raise ConfigError(f"{directory}: the run has no finished cell to report")
     main = main_cells(summary)
     figure_list = _figures(directory, meta, main, steps[steps["cell"].isin(main["cell"])])
-    extra = [validation_section(summary, meta, validation.load(directory), steps), ""]
+    extra = [validation_section(summary, meta, validation.load(directory), steps), "",
+             performance_section(directory, meta), ""]  # fmt: skip
     text = render(directory, meta, main, figure_list, extra)
     path = directory / REPORT
     atomic_write_bytes(path, text.encode())

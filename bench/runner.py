@@ -146,9 +146,7 @@ def _timed_solve(solver, step: QPStep, h: float):
 
 def _accuracy(clean: QPStep, result) -> dict[str, float]:
     """Metrics of a result against the noise-free step."""
-    singular = np.linalg.svd(clean.J, compute_uv=False)
-    cond = float(singular[0] / singular[-1]) if singular[-1] > 0 else np.inf
-    out = {"cond_j": cond}
+    out = {"cond_j": clean.condition_j()}
     if not result.ok:
         return out
     primal, dual = clean.residuals(result.x, result.lam)

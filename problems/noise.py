@@ -48,6 +48,10 @@ _HARMONIC = (
     (1.0, np.cos, 1),
 )
 
+_HARMONIC_COEFFICIENT = np.array([c for c, _, _ in _HARMONIC])
+_HARMONIC_IS_SINE = np.array([f is np.sin for _, f, _ in _HARMONIC])
+_HARMONIC_K = np.array([float(k) for _, _, k in _HARMONIC])
+
 #: kind -> (default scale, description)
 KINDS = {
     "none": (0.0, "no noise"),
@@ -95,7 +99,10 @@ class Noise:
             base = np.full(size, t)
         elif self.kind == "harmonic":
             w = np.pi * t / self.duration
-            base = np.array([c * f(k * w) for c, f, k in (_HARMONIC[i % 9] for i in index)])
+            pattern = _HARMONIC_COEFFICIENT * np.where(
+                _HARMONIC_IS_SINE, np.sin(_HARMONIC_K * w), np.cos(_HARMONIC_K * w)
+            )
+            base = pattern[index % 9]
         else:
             # Key the generator on the time in integer nanoseconds, not on a call count.
             rng = np.random.default_rng([self.seed, round(t * 1e9)])

@@ -101,7 +101,7 @@ class QPStep:
             If J has numerically deficient row rank or A is singular.
         """
         if "exact" not in self._cache:
-            singular = np.linalg.svd(self.J, compute_uv=False)
+            singular = self.singular_values()
             if singular[-1] <= RANK_TOLERANCE * max(singular[0], 1.0):
                 raise SingularStepError(
                     f"t={self.t:.6g} s: J is rank deficient (singular values {singular}); "
@@ -117,6 +117,18 @@ class QPStep:
                 ) from None
             self._cache["exact"] = _frozen(y[: self.n], y[self.n :])
         return self._cache["exact"]
+
+    def singular_values(self) -> np.ndarray:
+        """Singular values of J, largest first (from the eigenvalues of J J', m x m)."""
+        if "singular" not in self._cache:
+            eig = np.linalg.eigvalsh(self.J @ self.J.T)[::-1]
+            self._cache["singular"] = _frozen(np.sqrt(np.maximum(eig, 0.0)))[0]
+        return self._cache["singular"]
+
+    def condition_j(self) -> float:
+        """Condition number of J, sigma_max / sigma_min (inf when rank deficient)."""
+        singular = self.singular_values()
+        return float(singular[0] / singular[-1]) if singular[-1] > 0 else float("inf")
 
     def residuals(self, x: np.ndarray, lam: np.ndarray) -> tuple[float, float]:
         """Primal ||J x - b|| and dual ||Q x + p + J' lam|| residuals (2-norms)."""

@@ -35,7 +35,7 @@ def package_version(distribution: str) -> str:
         return ""
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Result:
     """What a solver returns for one step.
 
@@ -93,7 +93,7 @@ class Result:
                 step,
                 f"wrong shapes: x {x.shape}, lam {lam.shape}; expected ({step.n},), ({step.m},)",
             )
-        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(lam))):
+        if not np.isfinite(x.sum() + lam.sum()):  # a NaN or inf propagates into the sum
             return Result.failure(step, "non-finite solution", status="diverged")
         return self
 

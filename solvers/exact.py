@@ -27,3 +27,12 @@ class ExactKKT(Solver):
         a, z = prepared
         y = np.linalg.solve(a, z)
         return Result(y[: step.n], y[step.n :], "ok")
+
+    def solve_batch(self, steps: list[QPStep]) -> tuple[np.ndarray, np.ndarray]:
+        """Solve many steps of one size at once (one batched LAPACK call), for lockstep
+        cells whose states do not depend on this solver: (x (N, n), lam (N, m))."""
+        a = np.stack([s.kkt()[0] for s in steps])
+        z = np.stack([s.kkt()[1] for s in steps])
+        y = np.linalg.solve(a, z[..., None])[..., 0]
+        n = steps[0].n
+        return y[:, :n], y[:, n:]

@@ -70,7 +70,8 @@ class ProxQPWarm(Solver):
         self._qp = qp
 
     def prepare(self, step: QPStep) -> Any:
-        return np.array(step.Q), np.array(step.p), np.array(step.J), np.array(step.b)
+        # ProxQP copies its inputs and accepts read-only arrays: no copy needed here.
+        return step.Q, step.p, step.J, step.b
 
     def _solve(self, step: QPStep, h: float, prepared: Any) -> Result:
         if self._qp is None:

@@ -22,7 +22,7 @@ def _erd_robots() -> list[str]:
     return sorted(ARMS)
 
 
-ALL_ROBOTS = JACO2_ROBOTS + _erd_robots()
+ALL_ROBOTS = [*JACO2_ROBOTS, "chain-12", *_erd_robots()]
 
 
 @pytest.fixture

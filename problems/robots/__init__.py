@@ -11,17 +11,22 @@ from __future__ import annotations
 from functools import partial
 
 from problems.registry import Registry
+from problems.robots.chain import load_chain
 from problems.robots.erd import _DESCRIPTIONS, ARMS, load_arm
 from problems.robots.jaco2 import load_jaco2
-from problems.robots.robot import PointKinematics, Robot
+from problems.robots.robot import Dynamics, PointKinematics, Robot
 
-__all__ = ["REGISTRY", "PointKinematics", "Robot", "describe", "load", "names"]
+__all__ = ["REGISTRY", "Dynamics", "PointKinematics", "Robot", "describe", "load", "names"]
 
 REGISTRY: Registry[Robot] = Registry("robot")
 REGISTRY.register("jaco2", partial(load_jaco2, 1), "Kinova JACO2, experiment-1 DH table (starfish)")
 REGISTRY.register(
     "jaco2-exp2", partial(load_jaco2, 2), "Kinova JACO2, experiment-2 DH table (butterfly)"
 )
+for _n in (12, 24, 48):
+    REGISTRY.register(
+        f"chain-{_n}", partial(load_chain, _n), f"synthetic {_n}-joint serial chain (scaling)"
+    )
 for _name in ARMS:
     REGISTRY.register(_name, partial(load_arm, _name), _DESCRIPTIONS[_name] + " [extra: robots]")
 

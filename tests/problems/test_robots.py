@@ -134,7 +134,7 @@ def test_wrong_joint_vector_is_rejected():
         robot.position(np.zeros(5))
 
 
-@pytest.mark.parametrize("name", sorted(set(ALL_ROBOTS) - set(["jaco2", "jaco2-exp2"])))
+@pytest.mark.parametrize("name", sorted(set(ALL_ROBOTS) - {"jaco2", "jaco2-exp2", "chain-12"}))
 def test_example_robot_data_arms(name):
     robot = robots.load(name)
     assert robot.n in (6, 7)
