@@ -506,7 +506,7 @@ def main(out: str | Path, cores: bool = True) -> list[Figure]:
         *[
             f"| {r['figure']} | {r['value']} | {r['baseline']} | {r['ratio']} | {r['target'] or '–'} | {r['met']} |"
             for r in table
-        ],  # fmt: skip
+        ],
         "",
         f"Slopes of the per-step cost against n (log-log fit over {', '.join(sorted({r['robot'] for r in dof}))}): "
         + ", ".join(f"{k} {v:.2f}" for k, v in fitted.items())
