@@ -67,6 +67,7 @@ class Figure:
     baseline: float
     target: float | None
     unit: str = "ratio"
+    higher_is_better: bool = False
 
     @property
     def ratio(self) -> float:
@@ -77,6 +78,8 @@ class Figure:
         if self.target is None:
             return "reported"
         measured = self.ratio if self.unit == "ratio" else self.value
+        if self.higher_is_better:
+            return "yes" if measured >= self.target else "no"
         return "yes" if measured <= self.target else "no"
 
 
@@ -471,8 +474,10 @@ def main(out: str | Path, cores: bool = True) -> list[Figure]:
     core_rows = scaling_cores() if cores else []
     wall = {(r["executor"], r["jobs"]): r["wall_s"] for r in core_rows}
     if core_rows:
-        figures_list.append(Figure("speed-up, process pool 2 workers against 1 (paper, 0.5 s)",
-                                   wall[("process", 1)], wall[("process", 2)], None))  # fmt: skip
+        speedup = "speed-up, process pool 2 workers against 1 (paper, 0.5 s; target >= 1.7)"
+        figures_list.append(
+            Figure(speedup, wall[("process", 1)], wall[("process", 2)], 1.7, higher_is_better=True)
+        )
         figures_list.append(Figure("Dask LocalCluster (2 workers) / process pool (2 workers)",
                                    wall[("dask", 2)], wall[("process", 2)], None))  # fmt: skip
     memory = peak_memory_mb()

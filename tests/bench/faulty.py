@@ -1,0 +1,73 @@
+"""Fault-injecting solvers, registered only in tests (NDQP_PLUGINS=tests.bench.faulty).
+
+Each misbehaves in one way a real backend might: raising, returning None, wrong shapes,
+NaN, hanging, or killing its worker process.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+
+import numpy as np
+
+from solvers import register
+from solvers.base import Result, Solver
+from solvers.exact import ExactKKT
+
+
+class Raises(Solver):
+    name, kind = "test:raises", "conventional-cold"
+
+    def _solve(self, step, h, prepared):
+        if step.t >= 0.01:
+            raise RuntimeError("backend exploded")
+        return Result(*step.exact())
+
+
+class ReturnsNone(Solver):
+    name, kind = "test:none", "conventional-cold"
+
+    def _solve(self, step, h, prepared):
+        return None
+
+
+class WrongShapes(Solver):
+    name, kind = "test:shape", "conventional-cold"
+
+    def _solve(self, step, h, prepared):
+        return Result(np.zeros(step.n + 1), np.zeros(step.m))
+
+
+class NotANumber(Solver):
+    name, kind = "test:nan", "conventional-cold"
+
+    def _solve(self, step, h, prepared):
+        x, lam = step.exact()
+        return Result(np.full_like(x, np.nan) if step.t >= 0.01 else x, lam)
+
+
+class Hangs(Solver):
+    name, kind = "test:hang", "conventional-cold"
+
+    def _solve(self, step, h, prepared):
+        if step.t >= 0.01:
+            time.sleep(30)
+        return Result(*step.exact())
+
+
+class KillsItsWorker(ExactKKT):
+    """Kills the process it runs in at its first solve, unless NDQP_TEST_NO_KILL is set;
+    otherwise it is the exact solver."""
+
+    name, kind = "test:kill", "conventional-cold"
+
+    def _solve(self, step, h, prepared):
+        if not os.environ.get("NDQP_TEST_NO_KILL"):
+            os.kill(os.getpid(), signal.SIGKILL)
+        return super()._solve(step, h, prepared)
+
+
+for _cls in (Raises, ReturnsNone, WrongShapes, NotANumber, Hangs, KillsItsWorker):
+    register(_cls.name, _cls, _cls.kind, f"fault injection: {_cls.__doc__ or _cls.__name__}")
