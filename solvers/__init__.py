@@ -23,6 +23,7 @@ from solvers.neural import IERNN, ZRNN, VaryingParameterIERNN
 
 __all__ = [
     "KINDS",
+    "register",
     "STATUSES",
     "Result",
     "Solver",
@@ -142,6 +143,19 @@ for _backend, _dist in _BACKENDS.items():
     )
 
 
+def register(
+    name: str, factory: Callable[..., Solver], kind: str, description: str = "", distribution: str = "ndqp-bench"
+) -> None:
+    """Register a solver from outside the package (a plugin): ``factory(**params)``
+    returns a Solver. Modules named in the environment variable NDQP_PLUGINS
+    (comma-separated) are imported when solvers is, in every worker process too."""
+    if kind not in KINDS:
+        raise ConfigError(f"solver {name!r}: unknown kind {kind!r}; valid kinds: {', '.join(KINDS)}")
+    if name in _INFO:
+        raise ConfigError(f"solver {name!r} is registered already")
+    _register(SolverInfo(name, kind, distribution, "", description), factory)
+
+
 def names() -> list[str]:
     """Every registered solver name, installed or not."""
     return sorted(_INFO)
@@ -188,3 +202,17 @@ def load(name: str, **params: Any) -> Solver:
         return _FACTORIES[name](**params)
     except TypeError as exc:
         raise ConfigError(f"solver {name!r}: {exc}") from None
+
+
+def _load_plugins() -> None:
+    import importlib
+    import os
+
+    for module in filter(None, (m.strip() for m in os.environ.get("NDQP_PLUGINS", "").split(","))):
+        try:
+            importlib.import_module(module)
+        except ImportError as exc:
+            raise ImportError(f"NDQP_PLUGINS names {module!r}, which cannot be imported: {exc}") from exc
+
+
+_load_plugins()

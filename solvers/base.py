@@ -21,7 +21,7 @@ import numpy as np
 from problems.step import QPStep
 
 #: Result statuses.
-STATUSES = ("ok", "failed", "diverged")
+STATUSES = ("ok", "failed", "diverged", "timeout")
 
 #: Solver kinds, as listed by ``ndqp list solvers``.
 KINDS = ("neural", "conventional-cold", "conventional-warm")
