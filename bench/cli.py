@@ -210,10 +210,10 @@ def validate_command(directory: str) -> None:
     click.echo(f"report: {write_report(directory)}")
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     """Entry point: user errors print their lines and exit with status 2."""
     try:
-        cli.main(standalone_mode=False)
+        cli.main(args=argv, standalone_mode=False)
     except click.exceptions.Abort:
         click.echo("ndqp: aborted", err=True)
         sys.exit(130)

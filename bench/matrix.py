@@ -11,6 +11,8 @@ A matrix file::
     record_every = 10          # keep every 10th step in steps.parquet
     seed = 0                   # seed of the random noises
     warmup_steps = 20          # unrecorded solves before each cell
+    step_timeout = 0.0         # a solve longer than this [s] is a "timeout" (0: no limit)
+    cell_timeout = 0.0         # a cell longer than this [s] stops as "timeout" (0: no limit)
 
     [[scenarios]]
     scheme = "repetitive-motion"
@@ -59,6 +61,8 @@ _SETTINGS = {
     "record_every": (int, 10),
     "seed": (int, 0),
     "warmup_steps": (int, 20),
+    "step_timeout": (float, 0.0),
+    "cell_timeout": (float, 0.0),
 }
 _SCENARIO_KEYS = {
     "name",
@@ -99,7 +103,7 @@ class Scenario:
         "closed-loop" or "lockstep".
     period, duration
         Control period h and task duration T [s].
-    record_every, seed, warmup_steps
+    record_every, seed, warmup_steps, step_timeout, cell_timeout
         See the module docstring.
     solvers
         Labels of the solvers this scenario runs; None for every solver not marked
@@ -122,6 +126,8 @@ class Scenario:
     record_every: int
     seed: int
     warmup_steps: int
+    step_timeout: float = 0.0
+    cell_timeout: float = 0.0
     solvers: tuple[str, ...] | None = None
 
     @property
@@ -356,7 +362,7 @@ def _settings(errors: _Errors, where: str, table: dict, defaults: dict[str, Any]
     for key in ("record_every",):
         if out[key] < 1:
             errors.add(f"{where}.{key}", f"must be >= 1, got {out[key]}")
-    for key in ("seed", "warmup_steps"):
+    for key in ("seed", "warmup_steps", "step_timeout", "cell_timeout"):
         if out[key] < 0:
             errors.add(f"{where}.{key}", f"must be >= 0, got {out[key]}")
     return out

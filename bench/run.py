@@ -147,9 +147,12 @@ def run(
         directory.path.mkdir(parents=True, exist_ok=True)
         directory.write_meta(meta)
         lost_jobs = one_pass(submit_all, pending)
-    if lost_jobs:  # a dead worker breaks its pool: one more try in a fresh one
-        with executors.executor(executor, jobs, scheduler, connect_timeout) as submit_all:
-            one_pass(submit_all, lost_jobs)
+    # A dead worker breaks its whole pool, losing the jobs in flight beside it: each lost
+    # job gets one more try in a fresh pool of its own, so that a job that kills its
+    # worker again loses only itself.
+    for job in lost_jobs:
+        with executors.executor(executor, 1, scheduler, connect_timeout) as submit_all:
+            one_pass(submit_all, [job])
     report.steps, report.summary = directory.consolidate(matrix_hash)
     meta.update(finished=run_meta.now(), complete=report.complete, lost_cells=sorted(report.lost))
     directory.write_meta(meta)

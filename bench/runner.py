@@ -14,6 +14,8 @@ Posing, noise, conversion (``prepare``) and metrics are outside the timer.
 
 from __future__ import annotations
 
+import signal
+import threading
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -28,6 +30,7 @@ from problems import noise as noise_registry
 from problems import paths, robots, schemes
 from problems.errors import SingularStepError
 from problems.step import QPStep
+from solvers.base import Result
 
 
 @dataclass
@@ -136,12 +139,42 @@ def _summarise(frame: pd.DataFrame) -> dict[str, Any]:
     }
 
 
-def _timed_solve(solver, step: QPStep, h: float):
+class StepTimeout(BaseException):
+    """Raised by the step alarm; a BaseException so that Solver.solve lets it through."""
+
+
+def _on_alarm(signum, frame):
+    raise StepTimeout
+
+
+def _timed_solve(solver, step: QPStep, h: float, limit: float = 0.0):
+    """(checked result, solve time [s]). With a limit [s] a solve that runs past it is
+    interrupted by SIGALRM where signals can be used (a worker's main thread) and is
+    a "timeout"; elsewhere a solve that returns after the limit is one."""
     prepared = solver.prepare(step)
-    start = time.perf_counter_ns()
-    result = solver.solve(step, h, prepared)
-    elapsed = (time.perf_counter_ns() - start) * 1e-9
+    armed = limit > 0 and threading.current_thread() is threading.main_thread()
+    if armed:
+        previous = signal.signal(signal.SIGALRM, _on_alarm)
+        signal.setitimer(signal.ITIMER_REAL, limit)
+    try:
+        start = time.perf_counter_ns()
+        result = solver.solve(step, h, prepared)
+        elapsed = (time.perf_counter_ns() - start) * 1e-9
+    except StepTimeout:
+        result, elapsed = None, limit
+    finally:
+        if armed:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+            signal.signal(signal.SIGALRM, previous)
+    if result is None or (limit > 0 and elapsed > limit):
+        result = Result.failure(
+            step, f"the solve ran past step_timeout = {limit:g} s", status="timeout"
+        )
     return result.checked(step), elapsed
+
+
+def _cell_timed_out(scenario: Scenario, start: float) -> bool:
+    return scenario.cell_timeout > 0 and time.perf_counter() - start > scenario.cell_timeout
 
 
 def _accuracy(clean: QPStep, result) -> dict[str, float]:
@@ -204,7 +237,11 @@ def _closed_loop(job: Job) -> list[CellOutput]:
         clean, noisy = _pose(problem, t, q, dq, ddq if acceleration_level else None)
         if k == 0:
             solver.reset(noisy, y0=spec.y0)
-        result, elapsed = _timed_solve(solver, noisy, h)
+        if _cell_timed_out(scenario, recorder.wall_start):
+            message = f"the cell ran past cell_timeout = {scenario.cell_timeout:g} s"
+            result, elapsed = Result.failure(noisy, message, status="timeout"), np.nan
+        else:
+            result, elapsed = _timed_solve(solver, noisy, h, scenario.step_timeout)
         error = robot.position(q) - scheme.path(t)[0]
         base = {
             "step": k, "t": t, "solve_s": elapsed, "status": result.status, "message": result.message,
@@ -250,17 +287,22 @@ def _lockstep(job: Job) -> list[CellOutput]:
             "step": k, "t": t, "drift": float(np.linalg.norm(q - problem.q0)),
             "q": q.copy(), "dq": dq.copy(), "ddq": ddq,
         }  # fmt: skip
+        out_of_time = _cell_timed_out(scenario, recorders[0].wall_start)
         for (spec, solver), recorder in zip(chosen, recorders, strict=True):
             if k == 0:
                 solver.reset(noisy, y0=spec.y0)
-            result, elapsed = _timed_solve(solver, noisy, h)
+            if out_of_time:
+                message = f"the cell ran past cell_timeout = {scenario.cell_timeout:g} s"
+                result, elapsed = Result.failure(noisy, message, status="timeout"), np.nan
+            else:
+                result, elapsed = _timed_solve(solver, noisy, h, scenario.step_timeout)
             recorder.add(
                 **shared, solve_s=elapsed, status=result.status, message=result.message,
                 backend_solve_s=result.solve_s, iterations=result.iterations,
                 x=result.x.copy(), **_accuracy(clean, result),
             )  # fmt: skip
-        if x_star is None:
-            break  # the reference cannot go on past a singular step
+        if x_star is None or out_of_time:
+            break  # the reference cannot go on past a singular step, nor past the time limit
         q, dq = q_next, dq_next
     return [recorder.output() for recorder in recorders]
 

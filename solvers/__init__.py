@@ -23,7 +23,6 @@ from solvers.neural import IERNN, ZRNN, VaryingParameterIERNN
 
 __all__ = [
     "KINDS",
-    "register",
     "STATUSES",
     "Result",
     "Solver",
@@ -32,6 +31,7 @@ __all__ = [
     "info",
     "load",
     "names",
+    "register",
 ]
 
 
@@ -144,13 +144,19 @@ for _backend, _dist in _BACKENDS.items():
 
 
 def register(
-    name: str, factory: Callable[..., Solver], kind: str, description: str = "", distribution: str = "ndqp-bench"
+    name: str,
+    factory: Callable[..., Solver],
+    kind: str,
+    description: str = "",
+    distribution: str = "ndqp-bench",
 ) -> None:
     """Register a solver from outside the package (a plugin): ``factory(**params)``
     returns a Solver. Modules named in the environment variable NDQP_PLUGINS
     (comma-separated) are imported when solvers is, in every worker process too."""
     if kind not in KINDS:
-        raise ConfigError(f"solver {name!r}: unknown kind {kind!r}; valid kinds: {', '.join(KINDS)}")
+        raise ConfigError(
+            f"solver {name!r}: unknown kind {kind!r}; valid kinds: {', '.join(KINDS)}"
+        )
     if name in _INFO:
         raise ConfigError(f"solver {name!r} is registered already")
     _register(SolverInfo(name, kind, distribution, "", description), factory)
@@ -212,7 +218,9 @@ def _load_plugins() -> None:
         try:
             importlib.import_module(module)
         except ImportError as exc:
-            raise ImportError(f"NDQP_PLUGINS names {module!r}, which cannot be imported: {exc}") from exc
+            raise ImportError(
+                f"NDQP_PLUGINS names {module!r}, which cannot be imported: {exc}"
+            ) from exc
 
 
 _load_plugins()

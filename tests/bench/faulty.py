@@ -1,7 +1,9 @@
-"""Fault-injecting solvers, registered only in tests (NDQP_PLUGINS=tests.bench.faulty).
+"""Fault-injecting solvers, registered only in tests.
 
 Each misbehaves in one way a real backend might: raising, returning None, wrong shapes,
-NaN, hanging, or killing its worker process.
+NaN, hanging, or killing its worker process. Tests call :func:`install` (and
+:func:`uninstall` after, so that no other test sees them); worker processes get them
+through NDQP_PLUGINS=tests.bench.faulty, which imports this module and installs them.
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ import time
 
 import numpy as np
 
-from solvers import register
+import solvers
 from solvers.base import Result, Solver
 from solvers.exact import ExactKKT
 
@@ -69,5 +71,22 @@ class KillsItsWorker(ExactKKT):
         return super()._solve(step, h, prepared)
 
 
-for _cls in (Raises, ReturnsNone, WrongShapes, NotANumber, Hangs, KillsItsWorker):
-    register(_cls.name, _cls, _cls.kind, f"fault injection: {_cls.__doc__ or _cls.__name__}")
+FAULTY = (Raises, ReturnsNone, WrongShapes, NotANumber, Hangs, KillsItsWorker)
+
+
+def install() -> None:
+    for cls in FAULTY:
+        if cls.name not in solvers.names():
+            solvers.register(
+                cls.name, cls, cls.kind, f"fault injection: {cls.__doc__ or cls.__name__}"
+            )
+
+
+def uninstall() -> None:
+    for cls in FAULTY:
+        solvers._INFO.pop(cls.name, None)
+        solvers._FACTORIES.pop(cls.name, None)
+
+
+if __name__ in os.environ.get("NDQP_PLUGINS", ""):
+    install()

@@ -1,0 +1,145 @@
+"""Faults during a run: failing, hanging and killing solvers, singular steps, a full
+disk, Ctrl-C. Each is recorded as data (or a clear error); the other cells go on."""
+
+from __future__ import annotations
+
+import errno
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from bench import matrix, run, schema, store
+from problems.errors import ConfigError
+from tests.bench import faulty
+from tests.bench.helpers import assert_tables_equal
+
+ROOT = Path(__file__).parents[2]
+
+
+@pytest.fixture(autouse=True, scope="module")
+def fault_injectors():
+    faulty.install()
+    yield
+    faulty.uninstall()
+
+
+def document(solver_names, modes=("closed-loop", "lockstep"), **settings):
+    return {
+        "name": "faults",
+        "settings": {"duration": 0.05, "warmup_steps": 0, "record_every": 1, **settings},
+        "scenarios": [{"scheme": "repetitive-motion", "robot": "jaco2", "path": "starfish", "modes": list(modes),
+                       "noises": [{"kind": "none"}]}],
+        "solvers": [{"name": n} for n in solver_names],
+    }  # fmt: skip
+
+
+def by_cell(summary):
+    return {row["solver"] + "/" + row["mode"]: row for _, row in summary.iterrows()}
+
+
+def test_failing_solvers_are_recorded_and_the_run_goes_on(tmp_path):
+    names = ["test:raises", "test:none", "test:shape", "test:nan", "exact"]
+    report = run.run(
+        matrix.parse(document(names)), tmp_path / "run", executor="serial", progress=None
+    )
+    assert report.complete
+    rows = by_cell(report.summary)
+    expected = {
+        "test:raises": ("failed", "backend exploded"),
+        "test:none": ("failed", "returned no result"),
+        "test:shape": ("failed", "wrong shapes"),
+        "test:nan": ("diverged", "non-finite"),
+    }
+    for name, (status, message) in expected.items():
+        closed, lock = rows[f"{name}/closed-loop"], rows[f"{name}/lockstep"]
+        assert closed["status"] == lock["status"] == status, name
+        assert message in closed["message"] and message in lock["message"]
+        assert closed["steps"] < 51  # the robot cannot be driven past a failed step
+        assert lock["steps"] == 51 and lock["failures"] > 0  # lockstep data do not depend on it
+    assert rows["exact/closed-loop"]["status"] == rows["exact/lockstep"]["status"] == "ok"
+    steps = store.load_steps(report.directory, store.RunDirectory(report.directory).read_meta())
+    failed = steps[(steps["solver"] == "test:raises") & (steps["status"] != "ok")]
+    assert len(failed) and failed["x_err"].isna().all()  # no number is written for a failed step
+
+
+def test_a_hanging_solver_times_out(tmp_path):
+    doc = document(["test:hang", "exact"], step_timeout=0.2, cell_timeout=1.0)
+    start = time.perf_counter()
+    report = run.run(matrix.parse(doc), tmp_path / "run", executor="serial", progress=None)
+    assert time.perf_counter() - start < 15  # 30 s per hanging solve without the limits
+    rows = by_cell(report.summary)
+    assert rows["test:hang/closed-loop"]["status"] == "timeout"
+    assert "step_timeout = 0.2 s" in rows["test:hang/closed-loop"]["message"]
+    assert rows["test:hang/lockstep"]["status"] == "timeout"
+    assert rows["exact/closed-loop"]["status"] == "ok"
+
+
+def test_a_killed_worker_loses_only_its_cell_and_resume_completes_it(tmp_path, monkeypatch):
+    monkeypatch.setenv("NDQP_PLUGINS", "tests.bench.faulty")  # for the spawned workers
+    monkeypatch.chdir(ROOT)
+    killing = matrix.parse(document(["exact", "test:kill", "ie-rnn"], modes=("closed-loop",)))
+    report = run.run(killing, tmp_path / "run", executor="process", jobs=2, progress=None)
+    assert set(report.lost) == {c.id for c in killing.cells if c.solver.label == "test:kill"}
+    assert len(report.ran) == 2 and not report.complete
+    assert not store.RunDirectory(report.directory).read_meta()["complete"]
+    monkeypatch.setenv("NDQP_TEST_NO_KILL", "1")
+    resumed = run.run(
+        killing, tmp_path / "run", executor="process", jobs=2, resume=True, progress=None
+    )
+    assert resumed.complete and len(resumed.ran) == 1
+    fresh = run.run(killing, tmp_path / "fresh", executor="process", jobs=2, progress=None)
+    assert_tables_equal(resumed.summary, fresh.summary, schema.SUMMARY_COLUMNS)
+    assert_tables_equal(resumed.steps, fresh.steps, schema.STEP_COLUMNS)
+
+
+def test_singular_steps_are_recorded_not_fatal(tmp_path):
+    # A fully stretched chain: J loses rank at the start pose.
+    doc = document(["exact", "ie-rnn", "osqp"])
+    doc["scenarios"][0].update(robot="chain-12", path="circle", q0=[0.0] * 12)
+    report = run.run(matrix.parse(doc), tmp_path / "run", executor="serial", progress=None)
+    meta = store.RunDirectory(report.directory).read_meta()
+    steps = store.load_steps(report.directory, meta)
+    first = steps[steps["step"] == 0]
+    assert (first["cond_j"] > 1e8).all()  # the conditioning is in the table
+    assert set(report.summary["status"]) <= {"ok", "failed", "diverged"}
+    assert report.complete
+
+
+def test_a_full_disk_is_a_clear_error_and_leaves_nothing_half_written(tmp_path, monkeypatch):
+    def full(fd):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(store.os, "fsync", full)
+    out = tmp_path / "run"
+    with pytest.raises(ConfigError, match=r"cannot write .*meta\.json: No space left on device"):
+        run.run(matrix.parse(document(["exact"])), out, executor="serial", progress=None)
+    leftovers = [p.name for p in out.rglob("*")] if out.exists() else []
+    assert not [name for name in leftovers if name.endswith(".tmp") or name.endswith(".parquet")]
+
+
+def test_ctrl_c_keeps_finished_cells_and_says_how_to_resume(tmp_path):
+    out = tmp_path / "run"
+    command = [sys.executable, "-m", "bench.cli", "run", "quick", "--out", str(out), "--executor", "serial",
+               "--quiet", "--no-report"]  # fmt: skip
+    process = subprocess.Popen(
+        command, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list((out / "shards").glob("*.summary.parquet"))) < 3:
+        time.sleep(0.2)
+    process.send_signal(signal.SIGINT)
+    _, stderr = process.communicate(timeout=120)
+    assert process.returncode == 130, stderr
+    assert "Traceback" not in stderr and "--resume" in stderr
+    kept = list((out / "shards").glob("*.summary.parquet"))
+    assert 3 <= len(kept) < 56
+    assert not list(out.rglob("*.tmp"))
+    finished = subprocess.run(
+        [*command, "--resume"], cwd=ROOT, capture_output=True, text=True, timeout=300
+    )
+    assert finished.returncode == 0 and f"{56 - len(kept)} run now" in finished.stdout
