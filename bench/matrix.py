@@ -77,7 +77,7 @@ _SCENARIO_KEYS = {
     "solvers",
 }
 _SCENARIO_KEYS |= set(_SETTINGS)
-_NOISE_KEYS = {"kind", "scale", "channel"}
+_NOISE_KEYS = {"kind", "scale", "channel", "vector"}
 _SOLVER_KEYS = {"name", "label", "params", "y0", "extra"}
 
 
@@ -108,6 +108,8 @@ class Scenario:
     solvers
         Labels of the solvers this scenario runs; None for every solver not marked
         ``extra``.
+    noise_vector
+        The constant or linear noise's own vector c, when the matrix gives one.
     """
 
     name: str
@@ -129,10 +131,14 @@ class Scenario:
     step_timeout: float = 0.0
     cell_timeout: float = 0.0
     solvers: tuple[str, ...] | None = None
+    noise_vector: tuple[float, ...] | None = None
 
     @property
     def id(self) -> str:
-        return f"{self.name}/{self.noise}x{self.scale:g}-{self.channel}/{self.mode}"
+        vector = ""
+        if self.noise_vector is not None:  # a custom vector: a short digest keeps the ids unique
+            vector = "-v" + hashlib.sha1(repr(self.noise_vector).encode()).hexdigest()[:6]
+        return f"{self.name}/{self.noise}x{self.scale:g}-{self.channel}{vector}/{self.mode}"
 
     @property
     def steps(self) -> int:
@@ -410,9 +416,13 @@ def _parse_solvers(errors: _Errors, document: dict) -> list[SolverSpec]:
     return specs
 
 
-def _parse_noises(errors: _Errors, key: str, raw: Any) -> list[tuple[str, float, str]]:
+def _parse_noises(
+    errors: _Errors, key: str, raw: Any, sizes: dict[str, int] | None = None
+) -> list[tuple]:
+    """(kind, scale, channel, vector) of each noise; ``sizes`` gives the vector length
+    each channel needs (n + m, or n for the state channel)."""
     if raw is None:
-        return [("none", 0.0, "rate")]
+        return [("none", 0.0, "rate", None)]
     if not isinstance(raw, list) or not all(isinstance(n, dict) for n in raw) or not raw:
         errors.add(
             key, 'must be a non-empty array of tables like { kind = "harmonic", scale = 1.5 }'
@@ -435,11 +445,21 @@ def _parse_noises(errors: _Errors, key: str, raw: Any) -> list[tuple[str, float,
                 continue
         channel = table.get("channel", "rate")
         try:
-            made = noise_registry.load(kind, scale=scale, channel=channel)
+            made = noise_registry.load(
+                kind, scale=scale, channel=channel, vector=table.get("vector")
+            )
         except ConfigError as exc:
             errors.add(where, str(exc))
             continue
-        out.append((made.kind, made.scale, made.channel))
+        if made.vector is not None and sizes and len(made.vector) != sizes[made.channel]:
+            need, got = sizes[made.channel], len(made.vector)
+            errors.add(
+                f"{where}.vector",
+                f"must have {need} entries on the {made.channel} channel "
+                f"(n + m = {sizes['rate']} for this robot, n on the state channel), got {got}",
+            )
+            continue
+        out.append((made.kind, made.scale, made.channel, made.vector))
     return out
 
 
@@ -481,12 +501,12 @@ def _parse_scenario(
                 f"{key}.modes",
                 f"unknown mode {mode!r}{_suggest(str(mode), MODES)}; valid modes: {', '.join(MODES)}",
             )
-    noises = _parse_noises(errors, f"{key}.noises", table.get("noises"))
-
     # Build the problem once: the constructors check gains, sizes and q0 themselves.
     q0 = table.get("q0")
     try:
         robot = robots.load(names["robot"])
+        sizes = {"rate": robot.n + 3, "value": robot.n + 3, "state": robot.n}
+        noises = _parse_noises(errors, f"{key}.noises", table.get("noises"), sizes)
         if q0 is not None:
             q0 = np.asarray(q0, dtype=float)
             if q0.shape != (robot.n,) or not np.all(np.isfinite(q0)):
@@ -525,13 +545,14 @@ def _parse_scenario(
             noise=kind,
             scale=scale,
             channel=channel,
+            noise_vector=vector,
             mode=mode,
             solvers=only,
             **settings,
         )
         for mode in modes
         if mode in MODES
-        for kind, scale, channel in noises
+        for kind, scale, channel, vector in noises
     ]
 
 

@@ -62,7 +62,7 @@ def _build(scenario: Scenario) -> _Problem:
     scheme = schemes.load(scenario.scheme, robot, path, q_ref=q0, **scenario.gains)
     signal = noise_registry.load(
         scenario.noise, scale=scenario.scale, channel=scenario.channel,
-        duration=scenario.duration, seed=scenario.seed,
+        duration=scenario.duration, seed=scenario.seed, vector=scenario.noise_vector,
     )  # fmt: skip
     return _Problem(robot, scheme, signal, q0)
 

@@ -79,6 +79,10 @@ class Noise:
         T [s] in the harmonic frequency w = pi t / T.
     seed
         Seed of the random kinds.
+    vector
+        For ``constant`` and ``linear``: the vector c (constant c, or c t) in place of
+        the authors' pattern; it must have as many entries as the noise is sampled with
+        (n + m on the rate and value channels, n on the state channel).
     """
 
     kind: str
@@ -86,17 +90,24 @@ class Noise:
     channel: str = "rate"
     duration: float = 8.0
     seed: int = 0
+    vector: tuple[float, ...] | None = None
 
     def sample(self, t: float, size: int) -> np.ndarray:
         """DeltaN(t), a vector of ``size`` components."""
         t = float(t)
         index = np.arange(size)
+        if self.vector is not None and len(self.vector) != size:
+            raise ValueError(
+                f"noise {self.kind!r}: its vector has {len(self.vector)} entries, the step needs {size}"
+            )
         if self.kind == "none":
             base = np.zeros(size)
         elif self.kind == "constant":
-            base = (index % 9 + 1).astype(float)
+            base = (
+                np.array(self.vector) if self.vector is not None else (index % 9 + 1).astype(float)
+            )
         elif self.kind == "linear":
-            base = np.full(size, t)
+            base = t * (np.array(self.vector) if self.vector is not None else np.ones(size))
         elif self.kind == "harmonic":
             w = np.pi * t / self.duration
             pattern = _HARMONIC_COEFFICIENT * np.where(
@@ -139,8 +150,18 @@ def _factory(kind: str):
         channel: str = "rate",
         duration: float = 8.0,
         seed: int = 0,
+        vector: list[float] | tuple[float, ...] | None = None,
     ) -> Noise:
         scale = default_scale if scale is None else float(scale)
+        if vector is not None:
+            if kind not in ("constant", "linear"):
+                raise ConfigError(f"noise {kind!r}: takes no vector (only constant and linear do)")
+            values = np.asarray(vector, dtype=float).reshape(-1) if _numbers(vector) else None
+            if values is None or not values.size or not np.all(np.isfinite(values)):
+                raise ConfigError(
+                    f"noise {kind!r}: vector must be a list of finite numbers, got {vector!r}"
+                )
+            vector = tuple(float(v) for v in values)
         if not np.isfinite(scale) or scale < 0:
             raise ConfigError(f"noise {kind!r}: scale must be finite and >= 0, got {scale}")
         if channel not in CHANNELS:
@@ -153,7 +174,7 @@ def _factory(kind: str):
             raise ConfigError(f"noise {kind!r}: duration must be > 0 s, got {duration}")
         if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
             raise ConfigError(f"noise {kind!r}: seed must be a non-negative integer, got {seed!r}")
-        return Noise(kind, scale, channel, duration, int(seed))
+        return Noise(kind, scale, channel, duration, int(seed), vector)
 
     return make
 
@@ -163,15 +184,24 @@ for _kind, (_scale, _help) in KINDS.items():
     REGISTRY.register(_kind, _factory(_kind), _help)
 
 
+def _numbers(values) -> bool:
+    return isinstance(values, list | tuple) and all(
+        isinstance(v, int | float) and not isinstance(v, bool) for v in values
+    )
+
+
 def load(
     kind: str,
     scale: float | None = None,
     channel: str = "rate",
     duration: float = 8.0,
     seed: int = 0,
+    vector: list[float] | tuple[float, ...] | None = None,
 ) -> Noise:
     """A noise by kind; ``scale`` None takes the authors' scale for that kind."""
-    return REGISTRY.load(kind, scale=scale, channel=channel, duration=duration, seed=seed)
+    return REGISTRY.load(
+        kind, scale=scale, channel=channel, duration=duration, seed=seed, vector=vector
+    )
 
 
 def names() -> list[str]:

@@ -98,6 +98,17 @@ def test_hash_depends_on_content():
         (("scenarios", 0, "noises"), [{"kind": "pink"}], "unknown noise 'pink'"),
         (("scenarios", 0, "noises"), [{"kind": "harmonic", "channel": "torque"}], "valid channels"),
         (("scenarios", 0, "modes"), ["open-loop"], "unknown mode 'open-loop'"),
+        (
+            ("scenarios", 0, "noises"),
+            [{"kind": "constant", "vector": [1.0, 2.0]}],
+            "noises[0].vector: must have 9 entries on the rate channel",
+        ),
+        (
+            ("scenarios", 0, "noises"),
+            [{"kind": "harmonic", "vector": [1.0] * 9}],
+            "takes no vector",
+        ),
+        (("scenarios", 0, "noises"), [{"kind": "constant", "vector": ["a"] * 9}], "finite numbers"),
         (("solvers", 1, "name"), "ie-rnm", "unknown solver 'ie-rnm'"),
         (("solvers", 1, "params"), {"nu1": float("inf")}, "solvers[1].params.nu1: must be finite"),
         (("solvers", 1, "params"), {"nu1": -5.0}, "nu1 must be a number > 0"),
@@ -111,6 +122,16 @@ def test_validation_errors(path, value, message):
         matrix.parse(with_change(path, value), "m.toml")
     assert message in str(info.value)
     assert all(line.startswith("m.toml: ") for line in str(info.value).splitlines())
+
+
+def test_custom_noise_vector_runs_through():
+    document = with_change(
+        ("scenarios", 0, "noises"),
+        [{"kind": "constant", "vector": [0.5] * 9}, {"kind": "constant"}],
+    )
+    loaded = matrix.parse(document)
+    assert len({s.id for s in loaded.scenarios}) == 2
+    assert loaded.scenarios[0].noise_vector == (0.5,) * 9
 
 
 def test_hybrid_torque_gain_out_of_range():
