@@ -95,3 +95,17 @@ def test_run_user_errors_are_one_line_and_create_nothing(tmp_path):
         assert "Traceback" not in done.stderr and message in done.stderr, done.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["file.txt"]
     assert a_file.read_text() == "keep me"
+
+
+def test_a_bad_matrix_file_is_reported_with_file_and_key_and_creates_nothing(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "x"\n[settings]\nperod = 0.001\n[[scenarios]]\nscheme = "repetitive-motion"\n'
+                   'robot = "jaco"\npath = "starfish"\n[[solvers]]\nname = "exact"\n')  # fmt: skip
+    out = tmp_path / "out"
+    done = _ndqp("run", str(bad), "--out", str(out))
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 2
+    assert "bad.toml: settings.perod: unknown key (did you mean 'period'?)" in lines[0]
+    assert "scenarios[0].robot: unknown robot 'jaco' (did you mean 'jaco2'?)" in lines[1]
+    assert not out.exists()

@@ -143,3 +143,19 @@ def test_ctrl_c_keeps_finished_cells_and_says_how_to_resume(tmp_path):
         [*command, "--resume"], cwd=ROOT, capture_output=True, text=True, timeout=300
     )
     assert finished.returncode == 0 and f"{56 - len(kept)} run now" in finished.stdout
+
+
+def test_a_path_that_crosses_a_singular_pose(tmp_path):
+    """The 12-joint chain (1 m long, tip 0.957 m out) asked to follow a 5 cm Lissajous
+    figure that leaves its reach: J loses rank on the way; every step is recorded with
+    its status and the conditioning of J, and nothing crashes."""
+    doc = document(["exact", "ie-rnn"], duration=2.0, record_every=1)
+    doc["scenarios"][0].update(robot="chain-12", path="lissajous")
+    report = run.run(matrix.parse(doc), tmp_path / "run", executor="serial", progress=None)
+    meta = store.RunDirectory(report.directory).read_meta()
+    steps = store.load_steps(report.directory, meta)
+    lock = steps[(steps["mode"] == "lockstep") & (steps["solver"] == "exact")]
+    assert (
+        lock["cond_j"].iloc[0] < 1e3 < lock["cond_j"].max()
+    )  # well conditioned at first, then not
+    assert report.complete and set(report.summary["status"]) <= {"ok", "failed", "diverged"}
