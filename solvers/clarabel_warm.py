@@ -10,15 +10,15 @@ import numpy as np
 
 from problems.errors import ConfigError
 from problems.step import QPStep
-from solvers.base import Result, Solver, package_version
-from solvers.profiles import PROFILES, settings
+from solvers.base import Result
+from solvers.profiles import ProfiledSolver
 from solvers.sparsity import DensePattern
 
 _ACCEPTED = (clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved)
 
 
 @dataclass
-class ClarabelWarm(Solver):
+class ClarabelWarm(ProfiledSolver):
     """Clarabel's DefaultSolver built on the first step (J x = b as a zero cone), then
     updated with P (upper triangle), q, A and b each step. An interior-point method does
     not warm start from the previous iterate; what persists is the setup (pattern,
@@ -35,23 +35,12 @@ class ClarabelWarm(Solver):
     name = "clarabel"
     kind = "conventional-warm"
 
-    profile: str = "default"
-    options: dict | None = None
+    backend = "clarabel"
+    distribution = "clarabel"
 
     def __post_init__(self) -> None:
-        if self.profile not in PROFILES:
-            raise ConfigError(
-                f"unknown accuracy profile {self.profile!r}; valid profiles: {', '.join(PROFILES)}"
-            )
-        self._settings = settings("clarabel", self.profile) | dict(self.options or {})
+        super().__post_init__()
         self._solver = None
-
-    @property
-    def version(self) -> str:
-        return package_version("clarabel")
-
-    def params(self) -> dict[str, Any]:
-        return {"profile": self.profile, **self._settings}
 
     def reset(self, step0: QPStep, y0: Any = None) -> None:
         super().reset(step0)

@@ -8,17 +8,16 @@ from typing import Any
 import numpy as np
 import osqp
 
-from problems.errors import ConfigError
 from problems.step import QPStep
-from solvers.base import Result, Solver, package_version
-from solvers.profiles import PROFILES, settings
+from solvers.base import Result
+from solvers.profiles import ProfiledSolver
 from solvers.sparsity import DensePattern
 
 _ACCEPTED = (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
 
 
 @dataclass
-class OSQPWarm(Solver):
+class OSQPWarm(ProfiledSolver):
     """OSQP through its own API, as a robotics user runs it at 1 kHz.
 
     ``reset`` sets the problem up with the first step's matrices; each ``solve``
@@ -37,23 +36,12 @@ class OSQPWarm(Solver):
     name = "osqp"
     kind = "conventional-warm"
 
-    profile: str = "default"
-    options: dict | None = None
+    backend = "osqp"
+    distribution = "osqp"
 
     def __post_init__(self) -> None:
-        if self.profile not in PROFILES:
-            raise ConfigError(
-                f"unknown accuracy profile {self.profile!r}; valid profiles: {', '.join(PROFILES)}"
-            )
-        self._settings = settings("osqp", self.profile) | dict(self.options or {})
+        super().__post_init__()
         self._solver = None
-
-    @property
-    def version(self) -> str:
-        return package_version("osqp")
-
-    def params(self) -> dict[str, Any]:
-        return {"profile": self.profile, **self._settings}
 
     def reset(self, step0: QPStep, y0: Any = None) -> None:
         super().reset(step0)

@@ -8,9 +8,11 @@ Settings in :data:`ALWAYS` apply to both profiles.
 
 from __future__ import annotations
 
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, ClassVar
 
 from problems.errors import ConfigError
+from solvers.base import Solver, package_version
 
 PROFILES = ("default", "high")
 
@@ -44,3 +46,28 @@ def settings(backend: str, profile: str) -> dict[str, Any]:
             f"unknown accuracy profile {profile!r}; valid profiles: {', '.join(PROFILES)}"
         )
     return ALWAYS.get(backend, {}) | SETTINGS.get(backend, {}).get(profile, {})
+
+
+@dataclass
+class ProfiledSolver(Solver):
+    """A conventional solver configured by an accuracy profile plus its own options.
+
+    Subclasses set ``backend`` (the key of :data:`SETTINGS`) and ``distribution`` (the
+    pip package that does the work, for its version).
+    """
+
+    backend: ClassVar[str] = ""
+    distribution: ClassVar[str] = ""
+
+    profile: str = "default"
+    options: dict | None = None
+
+    def __post_init__(self) -> None:
+        self._settings = settings(self.backend, self.profile) | dict(self.options or {})
+
+    @property
+    def version(self) -> str:
+        return package_version(self.distribution)
+
+    def params(self) -> dict[str, Any]:
+        return {"profile": self.profile, **self._settings}

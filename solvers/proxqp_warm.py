@@ -10,12 +10,12 @@ from proxsuite import proxqp
 
 from problems.errors import ConfigError
 from problems.step import QPStep
-from solvers.base import Result, Solver, package_version
-from solvers.profiles import PROFILES, settings
+from solvers.base import Result
+from solvers.profiles import ProfiledSolver
 
 
 @dataclass
-class ProxQPWarm(Solver):
+class ProxQPWarm(ProfiledSolver):
     """ProxQP's dense QP object, initialised on the first step, then updated each step
     and warm started from the previous result (WARM_START_WITH_PREVIOUS_RESULT).
 
@@ -30,23 +30,12 @@ class ProxQPWarm(Solver):
     name = "proxqp"
     kind = "conventional-warm"
 
-    profile: str = "default"
-    options: dict | None = None
+    backend = "proxqp"
+    distribution = "proxsuite"
 
     def __post_init__(self) -> None:
-        if self.profile not in PROFILES:
-            raise ConfigError(
-                f"unknown accuracy profile {self.profile!r}; valid profiles: {', '.join(PROFILES)}"
-            )
-        self._settings = settings("proxqp", self.profile) | dict(self.options or {})
+        super().__post_init__()
         self._qp = None
-
-    @property
-    def version(self) -> str:
-        return package_version("proxsuite")
-
-    def params(self) -> dict[str, Any]:
-        return {"profile": self.profile, **self._settings}
 
     def reset(self, step0: QPStep, y0: Any = None) -> None:
         super().reset(step0)
