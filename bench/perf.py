@@ -274,14 +274,23 @@ def adapter_figures() -> list[Figure]:
     return out
 
 
-def _lockstep_job(solver_names: list[str], duration: float) -> Job:
+def _job(mode: str, solver_names: list[str], duration: float) -> Job:
+    """One job of the first experiment (starfish, harmonic rate noise) for timing."""
     document = {
         "settings": {"duration": duration, "warmup_steps": 0, "record_every": 10},
-        "scenarios": [{"scheme": "repetitive-motion", "robot": "jaco2", "path": "starfish", "modes": ["lockstep"],
+        "scenarios": [{"scheme": "repetitive-motion", "robot": "jaco2", "path": "starfish", "modes": [mode],
                        "noises": [{"kind": "harmonic", "scale": 1.5}]}],
         "solvers": [{"name": n} for n in solver_names],
     }  # fmt: skip
     return matrices.parse(document, "<perf>").jobs()[0]
+
+
+def _lockstep_job(solver_names: list[str], duration: float) -> Job:
+    return _job("lockstep", solver_names, duration)
+
+
+def _closed_loop_job(duration: float) -> Job:
+    return _job("closed-loop", ["ie-rnn"], duration)
 
 
 def harness_figures() -> list[Figure]:
@@ -292,14 +301,8 @@ def harness_figures() -> list[Figure]:
     steps = output.summary["steps"]
     solve = output.summary["solve_us_median"] * 1e-6
     overhead = wall / steps - solve
-    closed = matrices.parse({
-        "settings": {"duration": 8.0, "warmup_steps": 0, "record_every": 10},
-        "scenarios": [{"scheme": "repetitive-motion", "robot": "jaco2", "path": "starfish",
-                       "noises": [{"kind": "harmonic", "scale": 1.5}]}],
-        "solvers": [{"name": "ie-rnn"}],
-    }, "<perf>").jobs()[0]  # fmt: skip
     start = time.perf_counter()
-    run_job(closed)
+    run_job(_closed_loop_job(8.0))
     real_time = time.perf_counter() - start
     lock = _fresh_steps(2000)
     exact = solvers.load("exact")
@@ -325,12 +328,7 @@ def harness_figures() -> list[Figure]:
 def scaling_steps() -> list[dict[str, Any]]:
     rows = []
     for duration in (1.0, 2.0, 4.0, 8.0, 1.0, 2.0, 4.0, 8.0):  # twice: the second pass is kept
-        job = matrices.parse({
-            "settings": {"duration": duration, "warmup_steps": 0, "record_every": 10},
-            "scenarios": [{"scheme": "repetitive-motion", "robot": "jaco2", "path": "starfish",
-                           "noises": [{"kind": "harmonic", "scale": 1.5}]}],
-            "solvers": [{"name": "ie-rnn"}],
-        }, "<perf>").jobs()[0]  # fmt: skip
+        job = _closed_loop_job(duration)
         start = time.perf_counter()
         run_job(job)
         rows.append(
