@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from problems.errors import ConfigError
+from solvers import kernels
 
 
 @dataclass(frozen=True)
@@ -45,18 +46,25 @@ class Activation:
                 f"activation {self.name!r}: p must be an odd integer >= 1, got {self.p}"
             )
 
+    @property
+    def code(self) -> int:
+        """The activation's code in :mod:`solvers.kernels`."""
+        return _CODES[self.name]
+
+    @property
+    def c(self) -> float:
+        """Power-sigmoid's constant (1 + e^-xi) / (1 - e^-xi) (1 for the others)."""
+        if self.name != "power-sigmoid":
+            return 1.0
+        return (1 + math.exp(-self.xi)) / (1 - math.exp(-self.xi))
+
     def __call__(self, u: np.ndarray) -> np.ndarray:
-        if self.name == "linear":
-            return u
-        if self.name == "power-sigmoid":
-            # (1 + e^-xi)/(1 - e^-xi) * (1 - e^(-xi u))/(1 + e^(-xi u)) = c tanh(xi u / 2)
-            c = (1 + math.exp(-self.xi)) / (1 - math.exp(-self.xi))
-            inner = c * np.tanh((self.xi / 2) * u)
-            outer = u if self.p == 1 else u**self.p
-            return np.where(np.abs(u) < 1, inner, outer)
-        if self.name == "sinh":
-            return np.sinh(self.xi * u)
-        return u**self.p  # power
+        # (1 + e^-xi)/(1 - e^-xi) * (1 - e^(-xi u))/(1 + e^(-xi u)) = c tanh(xi u / 2)
+        u = np.asarray(u, dtype=float)
+        flat = np.ascontiguousarray(u).reshape(-1)
+        return kernels.activation(flat, self.code, float(self.xi), int(self.p), self.c).reshape(
+            u.shape
+        )
 
     @property
     def slope0(self) -> float:
@@ -76,4 +84,10 @@ ACTIVATIONS = {
     "power-sigmoid": "c tanh(xi u / 2) for |u| < 1, u^p otherwise (xi, p)",
     "sinh": "phi(u) = sinh(xi u)",
     "power": "phi(u) = u^p, p odd",
+}
+_CODES = {
+    "linear": kernels.LINEAR,
+    "power-sigmoid": kernels.POWER_SIGMOID,
+    "sinh": kernels.SINH,
+    "power": kernels.POWER,
 }

@@ -39,6 +39,7 @@ import numpy as np
 
 from problems.errors import ConfigError
 from problems.step import QPStep
+from solvers import kernels
 from solvers.activations import Activation
 from solvers.base import Result, Solver, package_version
 
@@ -84,6 +85,7 @@ class ZRNN(Solver):
     _y: np.ndarray | None = field(default=None, init=False, repr=False)
     _integral: np.ndarray | None = field(default=None, init=False, repr=False)
     _halted: str = field(default="", init=False, repr=False)
+    _kernel_params: np.ndarray = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         self._phi = Activation(self.activation, float(self.xi), self.p)
@@ -113,6 +115,7 @@ class ZRNN(Solver):
             )
         if not self.divergence_bound > 0:
             raise ConfigError(f"solver {self.name!r}: divergence_bound must be > 0")
+        self._kernel_params = self._params()
 
     def _gain_names(self) -> tuple[str, ...]:
         return ("nu1",)
@@ -147,34 +150,30 @@ class ZRNN(Solver):
         self._y = y
         self._integral = np.zeros(size)
         self._halted = ""
+        self._kernel_params = self._params()
 
-    def _rhs(self, data, y, integral, t, s):
-        """(dY/dt, E) at offset s [s] into the period that starts at t."""
-        a, z, da, dz = data
-        if s and self.hold == "first-order":
-            a, z = a + s * da, z + s * dz
-        error = a @ y - z
-        drive = -self.gain(t + s) * self._phi(error) + dz - da @ y
-        drive -= self._integral_term(error, integral, t + s)
-        return np.linalg.solve(a, drive), error
-
-    def _integral_term(
-        self, error: np.ndarray, integral: np.ndarray, t: float
-    ) -> np.ndarray | float:
-        """The integral feedback of the design formula (none for the Z-RNN)."""
-        return 0.0
+    def _params(self) -> np.ndarray:
+        """The parameters in the layout of :data:`solvers.kernels.PARAMS`."""
+        integral = getattr(self, "integral", None)
+        values = {
+            "nu1": self.nu1, "gain_q": getattr(self, "q", 0.0),
+            "varying_gain": float(type(self).gain is not ZRNN.gain),
+            "nu2": getattr(self, "nu2", 0.0),
+            "integral": {None: kernels.NO_INTEGRAL, "running": kernels.RUNNING,
+                         "e-times-t": kernels.E_TIMES_T}[integral],
+            "activation": self._phi.code, "xi": self._phi.xi, "p": self._phi.p, "c": self._phi.c,
+            "rk4": float(self.integrator == "rk4"), "first_order": float(self.hold == "first-order"),
+            "substeps": self.substeps,
+        }  # fmt: skip
+        return np.array([values[name] for name in kernels.PARAMS], dtype=float)
 
     def rate(self, step: QPStep, y: np.ndarray, t: float, integral: np.ndarray | None = None):
         """Continuous-time dynamics at the step's data: (dY/dt, E) for a state Y (and
         the integral of E, for integrating the network with an ODE solver)."""
-        data = (*step.kkt(), *step.kkt_rate())
-        return self._rhs(
-            data,
-            np.asarray(y, dtype=float),
-            np.zeros(y.shape) if integral is None else integral,
-            t,
-            0.0,
-        )
+        (a, z), (da, dz) = step.kkt(), step.kkt_rate()
+        y = np.asarray(y, dtype=float)
+        integral = np.zeros(y.shape) if integral is None else np.asarray(integral, dtype=float)
+        return kernels.rhs(a, z, da, dz, y, integral, float(t), self._kernel_params)
 
     def _solve(self, step: QPStep, h: float, prepared: Any) -> Result:
         if self._y is None:
@@ -183,37 +182,22 @@ class ZRNN(Solver):
             self._halted = self._stability_violation(step.t, h)
         if self._halted:
             return Result.failure(step, self._halted, status="diverged")
-        a, z = step.kkt()
-        data = (a, z, *step.kkt_rate())
-        y, integral = self._y, self._integral
-        n = step.n
-        output = y
-        residual = a @ y - z
-        error_norm = math.sqrt(residual @ residual)
-        if not (np.isfinite(error_norm) and error_norm <= self.divergence_bound):
+        output = self._y
+        y, integral, error_norm = kernels.step(
+            step.Q, step.p, step.J, step.b, step.dQ, step.dp, step.dJ, step.db,
+            output, self._integral, step.t, h, self._kernel_params,
+        )  # fmt: skip
+        if not (error_norm <= self.divergence_bound):  # also catches NaN
             bound = self.divergence_bound
             self._halted = (
                 f"{self.name} diverged at t={step.t:.6g} s: ||E|| = {error_norm:.3g} > {bound:g}"
             )
             return Result.failure(step, self._halted, status="diverged")
-        dt = h / self.substeps
-        t = step.t
-        for i in range(self.substeps):
-            s = i * dt
-            if self.integrator == "euler":
-                dy, error = self._rhs(data, y, integral, t, s)
-                y, integral = y + dt * dy, integral + dt * error
-            else:
-                k1, e1 = self._rhs(data, y, integral, t, s)
-                k2, e2 = self._rhs(data, y + dt / 2 * k1, integral + dt / 2 * e1, t, s + dt / 2)
-                k3, e3 = self._rhs(data, y + dt / 2 * k2, integral + dt / 2 * e2, t, s + dt / 2)
-                k4, e4 = self._rhs(data, y + dt * k3, integral + dt * e3, t, s + dt)
-                y = y + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-                integral = integral + dt / 6 * (e1 + 2 * e2 + 2 * e3 + e4)
         self._y, self._integral = y, integral
-        if not np.isfinite(y.sum() + integral.sum()):  # a NaN or inf propagates into the sum
+        if not math.isfinite(y.sum() + integral.sum()):  # a NaN or inf propagates into the sum
             # The output is still valid; the next step reports the divergence.
             self._halted = f"{self.name} diverged at t={step.t + h:.6g} s: non-finite state"
+        n = step.n
         return Result(output[:n], output[n:], "ok", iterations=self.substeps)
 
     def _stability_violation(self, t: float, h: float) -> str:
@@ -249,11 +233,11 @@ class IERNN(ZRNN):
     """
 
     def __post_init__(self) -> None:
-        super().__post_init__()
         if self.integral not in INTEGRALS:
             raise ConfigError(
                 f"solver {self.name!r}: unknown integral {self.integral!r}; valid: {', '.join(INTEGRALS)}"
             )
+        super().__post_init__()
 
     def params(self) -> dict[str, Any]:
         return {**super().params(), "integral": self.integral}
@@ -264,11 +248,6 @@ class IERNN(ZRNN):
 
     def _gain_names(self) -> tuple[str, ...]:
         return ("nu1", "nu2")
-
-    def _integral_term(self, error: np.ndarray, integral: np.ndarray, t: float) -> np.ndarray:
-        if self.integral == "e-times-t":
-            return self.nu2 * error * t  # the authors' MATLAB code (REFERENCE.md section 8)
-        return self.nu2 * integral
 
 
 @dataclass
