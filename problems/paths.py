@@ -20,6 +20,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
 from problems.errors import ConfigError
@@ -30,12 +31,17 @@ from problems.registry import Registry
 CurveFunction = Callable[[float], tuple[tuple[float, ...], tuple[float, ...]]]
 
 
+_jit = numba.njit(cache=True, nogil=True)
+
+
+@_jit
 def _planar(
     x: tuple[float, ...], y: tuple[float, ...]
 ) -> tuple[tuple[float, ...], tuple[float, ...]]:
     return x, y
 
 
+@_jit
 def starfish(phi: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """x = cos phi + cos(4 phi)/4 - 5/4, y = sin phi - sin(4 phi)/4 (unit size)."""
     c1, s1, c4, s4 = math.cos(phi), math.sin(phi), math.cos(4 * phi), math.sin(4 * phi)
@@ -44,6 +50,7 @@ def starfish(phi: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
     return _planar(x, y)
 
 
+@_jit
 def butterfly(phi: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """Temple Fay's butterfly: f = e^cos phi - 2 cos 4phi - sin^5(phi/12),
     x = sin(phi) f, y = cos(phi) f (unit size)."""
@@ -75,16 +82,62 @@ def butterfly(phi: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
     return _planar(x, y)
 
 
+@_jit
 def circle(phi: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """x = cos phi - 1, y = sin phi: a circle of unit radius through the origin."""
     c, s = math.cos(phi), math.sin(phi)
     return _planar((c - 1, -s, -c, s), (s, c, -s, -c))
 
 
+@_jit
 def lissajous(phi: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """x = sin(3 phi), y = sin(2 phi): a closed 3:2 Lissajous figure (unit size)."""
     s3, c3, s2, c2 = math.sin(3 * phi), math.cos(3 * phi), math.sin(2 * phi), math.cos(2 * phi)
     return _planar((s3, 3 * c3, -9 * s3, -27 * c3), (s2, 2 * c2, -4 * s2, -8 * c2))
+
+
+@_jit
+def _time_map(t: float, duration: float) -> tuple[float, float, float, float]:
+    """phi and its first three time derivatives [rad, rad/s, rad/s^2, rad/s^3]."""
+    w = math.pi / duration
+    s_half = math.sin(w * t / 2)
+    s, c = math.sin(w * t), math.cos(w * t)
+    phi = 2 * math.pi * s_half * s_half
+    return phi, math.pi * w * s, math.pi * w * w * c, -math.pi * w**3 * s
+
+
+@_jit
+def _combine(x, y, timing, size, start, origin) -> np.ndarray:
+    """Faa di Bruno: the curve's derivatives in phi and phi's in t -> rows R, dR, ddR,
+    dddR (4, 3)."""
+    _, d1, d2, d3 = timing
+    out = np.zeros((4, 3))
+    for axis in range(2):
+        c = x if axis == 0 else y
+        out[0, axis] = size * (c[0] - start[axis]) + origin[axis]
+        out[1, axis] = size * c[1] * d1
+        out[2, axis] = size * (c[2] * d1 * d1 + c[1] * d2)
+        out[3, axis] = size * (c[3] * d1**3 + 3 * c[2] * d1 * d2 + c[1] * d3)
+    out[0, 2] = origin[2]
+    return out
+
+
+@_jit
+def _known_curve(code: int, phi: float):
+    if code == 0:
+        return starfish(phi)
+    if code == 1:
+        return butterfly(phi)
+    if code == 2:
+        return circle(phi)
+    return lissajous(phi)
+
+
+@_jit
+def _known_derivatives(code, t, duration, size, start, origin) -> np.ndarray:
+    timing = _time_map(t, duration)
+    x, y = _known_curve(code, timing[0])
+    return _combine(x, y, timing, size, start, origin)
 
 
 @dataclass(frozen=True)
@@ -110,35 +163,28 @@ class Path:
     duration: float
     size: float
     origin: np.ndarray
-    _start: tuple[float, float] = field(init=False, repr=False, compare=False)
+    _start: np.ndarray = field(init=False, repr=False, compare=False)
+    _code: int = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         # R(0) = origin: the curve's value at phi = 0 is subtracted (computed once).
         x, y = self.curve(0.0)
-        object.__setattr__(self, "_start", (x[0], y[0]))
-
-    def _time_map(self, t: float) -> tuple[float, float, float, float]:
-        """phi and its first three time derivatives [rad, rad/s, rad/s^2, rad/s^3]."""
-        w = math.pi / self.duration
-        s_half = math.sin(w * t / 2)
-        s, c = math.sin(w * t), math.cos(w * t)
-        phi = 2 * math.pi * s_half * s_half
-        return phi, math.pi * w * s, math.pi * w * w * c, -math.pi * w**3 * s
+        object.__setattr__(self, "_start", np.array([x[0], y[0]]))
+        object.__setattr__(self, "_code", _KNOWN.get(self.curve, -1))
 
     def derivatives(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """R, dR/dt, d2R/dt2 and d3R/dt3 at time t [s], each (3,) [m, m/s, m/s^2, m/s^3]."""
-        phi, d1, d2, d3 = self._time_map(float(t))
-        s = self.size
-        rows = [[0.0, 0.0, 0.0] for _ in range(4)]
-        # Faa di Bruno in floats: numpy on 3-vectors costs more than the arithmetic.
-        for axis, c in enumerate(self.curve(phi)):
-            rows[0][axis] = s * (c[0] - self._start[axis])
-            rows[1][axis] = s * c[1] * d1
-            rows[2][axis] = s * (c[2] * d1 * d1 + c[1] * d2)
-            rows[3][axis] = s * (c[3] * d1**3 + 3 * c[2] * d1 * d2 + c[1] * d3)
-        r, dr, ddr, dddr = np.array(rows)
-        r += self.origin
-        return r, dr, ddr, dddr
+        return tuple(self.table(t))
+
+    def table(self, t: float) -> np.ndarray:
+        """R, dR/dt, d2R/dt2 and d3R/dt3 at time t [s] as the rows of one (4, 3) array."""
+        if self._code >= 0:  # one compiled call for the curves defined here
+            return _known_derivatives(
+                self._code, float(t), self.duration, self.size, self._start, self.origin
+            )
+        timing = _time_map(float(t), self.duration)
+        x, y = self.curve(timing[0])
+        return _combine(x, y, timing, self.size, self._start, self.origin)
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """R(t), dR/dt, d2R/dt2 at time t [s]: (3,) each [m, m/s, m/s^2]."""
@@ -157,6 +203,8 @@ CURVES: dict[str, tuple[CurveFunction, float, str]] = {
     "circle": (circle, 0.05, "circle through the start point (radius 0.05 m)"),
     "lissajous": (lissajous, 0.05, "3:2 Lissajous figure (amplitude 0.05 m)"),
 }
+
+_KNOWN = {curve: code for code, curve in enumerate((starfish, butterfly, circle, lissajous))}
 
 
 def _factory(name: str) -> Callable[..., Path]:

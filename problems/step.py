@@ -66,6 +66,19 @@ class QPStep:
             # Steps are shared by every solver: freeze the arrays so none can alter them.
             value.setflags(write=False)
 
+    @classmethod
+    def trusted(cls, t, Q, p, J, b, dQ, dp, dJ, db, finite_difference=(), noise=""):
+        """A step from arrays a scheme built itself with the right shapes: no shape
+        checks (they cost more than posing), the arrays are still frozen."""
+        for value in (Q, p, J, b, dQ, dp, dJ, db):
+            value.flags.writeable = False
+        step = object.__new__(cls)
+        step.__dict__.update(
+            t=t, Q=Q, p=p, J=J, b=b, dQ=dQ, dp=dp, dJ=dJ, db=db,
+            finite_difference=finite_difference, noise=noise, _cache={},
+        )  # fmt: skip
+        return step
+
     @property
     def n(self) -> int:
         """Number of decision variables."""

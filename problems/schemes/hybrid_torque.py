@@ -13,6 +13,9 @@ and is named in ``QPStep.finite_difference``.
 
 from __future__ import annotations
 
+import math
+
+import numba
 import numpy as np
 import pinocchio as pin
 
@@ -23,6 +26,73 @@ from problems.step import QPStep
 
 #: Time step of the central difference of dJ dq along the motion [s].
 DRIFT_RATE_EPS = 1e-6
+
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_jit = numba.njit(cache=True, nogil=True)
+
+
+@_jit
+def _matvec(a, x):
+    out = np.zeros(a.shape[0])
+    for i in range(a.shape[0]):
+        for k in range(a.shape[1]):
+            out[i] += a[i, k] * x[k]
+    return out
+
+
+@_jit
+def _tmatmul(a, b):
+    """a' b."""
+    out = np.zeros((a.shape[1], b.shape[1]))
+    for i in range(a.shape[1]):
+        for j in range(b.shape[1]):
+            for k in range(a.shape[0]):
+                out[i, j] += a[k, i] * b[k, j]
+    return out
+
+
+@_jit
+def _terms(q, dq, q_ref, position, jac6, jac6_rate, mass_upper, bias, path, gains):
+    """Q, p, J, b, dJ and the full M from Pinocchio's outputs (crba/RNEA fill only M's
+    upper triangle); None when the state is not finite."""
+    n = q.size
+    if not math.isfinite(q.sum() + dq.sum()):
+        return None
+    mu, alpha, beta, xi1, xi2 = gains[0], gains[1], gains[2], gains[3], gains[4]
+    mass = np.empty((n, n))
+    for i in range(n):
+        for k in range(n):
+            mass[i, k] = mass_upper[i, k] if k >= i else mass_upper[k, i]
+    J, dJ = np.ascontiguousarray(jac6[:3]), np.ascontiguousarray(jac6_rate[:3])
+    Q = (1 - mu) * _tmatmul(mass, mass)
+    for i in range(n):
+        Q[i, i] += mu
+    s = (xi1 + xi2) * dq + xi1 * xi2 * (q - q_ref)
+    p = mu * s + (1 - mu) * _matvec(mass.T, bias)
+    velocity_error = path[1] - _matvec(J, dq)
+    b = path[2] - _matvec(dJ, dq) + alpha * velocity_error + beta * (path[0] - position)
+    return Q, p, J, b, dJ, mass
+
+
+@_jit
+def _rate_terms(
+    q, dq, ddq, J, dJ, mass, bias, bias_dq, bias_ddq, coriolis, ahead, behind, eps, path, gains
+):
+    """dQ, dp, db; dM = C + C', dh = dh/dq dq + dh/ddq ddq, d(dJ dq)/dt from the two
+    drift evaluations ahead and behind along the motion."""
+    mu, alpha, beta, xi1, xi2 = gains[0], gains[1], gains[2], gains[3], gains[4]
+    mass_rate = coriolis + coriolis.T
+    bias_rate = _matvec(bias_dq, dq) + _matvec(bias_ddq, ddq)
+    ds = (xi1 + xi2) * ddq + xi1 * xi2 * dq
+    cross = _tmatmul(mass_rate, mass)
+    dQ = (1 - mu) * (cross + cross.T)
+    dp = mu * ds + (1 - mu) * (_matvec(mass_rate.T, bias) + _matvec(mass.T, bias_rate))
+    drift = _matvec(dJ, dq)
+    velocity_error = path[1] - _matvec(J, dq)
+    drift_rate = (ahead - behind) / (2 * eps)
+    db = path[3] - drift_rate + alpha * (path[2] - drift - _matvec(J, ddq)) + beta * velocity_error
+    return dQ, dp, db
 
 
 class HybridTorque(Scheme):
@@ -67,7 +137,7 @@ class HybridTorque(Scheme):
         self.beta = check_gain(self.name, "beta", beta)
         self.xi1 = check_gain(self.name, "xi1", xi1)
         self.xi2 = check_gain(self.name, "xi2", xi2)
-        self._identity = np.eye(robot.n)
+        self._gains = np.array([self.mu, self.alpha, self.beta, self.xi1, self.xi2])
 
     def params(self) -> dict[str, float]:
         return {
@@ -81,11 +151,10 @@ class HybridTorque(Scheme):
     def _drift(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """dJ dq: the end-effector acceleration at zero joint acceleration [m/s^2]."""
         robot = self.robot
-        pin.forwardKinematics(robot.model, robot.data, q, dq, np.zeros(robot.n))
-        acc = pin.getFrameClassicalAcceleration(
-            robot.model, robot.data, robot.frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        )
-        return acc.linear.copy()
+        pin.forwardKinematics(robot.model, robot.data, q, dq, robot._zero)
+        return pin.getFrameClassicalAcceleration(
+            robot.model, robot.data, robot.frame_id, _LWA
+        ).linear
 
     def pose(
         self, t: float, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray | None = None
@@ -93,39 +162,36 @@ class HybridTorque(Scheme):
         """The QP at (t, q, dq). The rates need the joint acceleration: ``ddq`` when
         given, otherwise the exact solution of this step's own QP (the acceleration the
         scheme itself commands)."""
-        q, dq = self._state(q, dq)
-        robot, mu = self.robot, self.mu
-        r, dr, ddr, dddr = self.path.derivatives(t)
-        position, jac, jac_rate = robot.point_kinematics(q, dq)
-        mass, mass_rate, bias, bias_dq, bias_ddq = robot.dynamics(q, dq)
-        k1, k2 = self.xi1 + self.xi2, self.xi1 * self.xi2
-        s = k1 * dq + k2 * (q - self.q_ref)
-        drift = jac_rate @ dq
-        mass_t = mass.T
-        Q = mu * self._identity + (1 - mu) * (mass_t @ mass)
-        p = mu * s + (1 - mu) * (mass_t @ bias)
-        velocity_error = dr - jac @ dq
-        b = ddr - drift + self.alpha * velocity_error + self.beta * (r - position)
+        robot = self.robot
+        model, data, frame = robot.model, robot.data, robot.frame_id
+        q, dq = robot._q(q), robot._q(dq)
+        path = self.path.table(t)
+        pin.computeJointJacobiansTimeVariation(model, data, q, dq)
+        position = pin.updateFramePlacement(model, data, frame).translation
+        jac = pin.getFrameJacobian(model, data, frame, _LWA)
+        jac_rate = pin.getFrameJacobianTimeVariation(model, data, frame, _LWA)
+        bias_dq, bias_ddq, mass = pin.computeRNEADerivatives(model, data, q, dq, robot._zero)
+        bias = data.tau
+        coriolis = pin.computeCoriolisMatrix(model, data, q, dq)
+        terms = _terms(q, dq, self.q_ref, position, jac, jac_rate, mass, bias, path, self._gains)
+        if terms is None:
+            raise ValueError(f"{self.name}: the joint state is not finite (q={q}, dq={dq})")
+        Q, p, J, b, dJ, mass = terms
         if ddq is None:
-            zeros_n, zeros_mn = np.zeros_like(Q), np.zeros_like(jac)
-            ddq = QPStep(t, Q, p, jac, b, zeros_n, p * 0, zeros_mn, b * 0).exact()[0]
+            zeros_n, zeros_mn = np.zeros_like(Q), np.zeros_like(J)
+            ddq = QPStep.trusted(t, Q, p, J, b, zeros_n, p * 0, zeros_mn, b * 0).exact()[0]
         else:
             ddq = robot._q(ddq)
-
-        bias_rate = bias_dq @ dq + bias_ddq @ ddq
-        ds = k1 * ddq + k2 * dq
         eps = DRIFT_RATE_EPS
-        drift_rate = (
-            self._drift(q + eps * dq, dq + eps * ddq) - self._drift(q - eps * dq, dq - eps * ddq)
-        ) / (2 * eps)
-        cross = mass_rate.T @ mass
-        dQ = (1 - mu) * (cross + cross.T)
-        dp = mu * ds + (1 - mu) * (mass_rate.T @ bias + mass_t @ bias_rate)
-        db = dddr - drift_rate + self.alpha * (ddr - drift - jac @ ddq) + self.beta * velocity_error
-        return QPStep(
-            t=float(t), Q=Q, p=p, J=jac, b=b, dQ=dQ, dp=dp, dJ=jac_rate, db=db,
-            finite_difference=("db: d(dJ dq)/dt",),
+        ahead = self._drift(q + eps * dq, dq + eps * ddq).copy()
+        behind = self._drift(q - eps * dq, dq - eps * ddq)
+        dQ, dp, db = _rate_terms(
+            q, dq, ddq, J, dJ, mass, bias, bias_dq, bias_ddq, coriolis, ahead, behind, eps,
+            path, self._gains,
         )  # fmt: skip
+        return QPStep.trusted(
+            float(t), Q, p, J, b, dQ, dp, dJ, db, finite_difference=("db: d(dJ dq)/dt",)
+        )
 
     def advance(
         self, q: np.ndarray, dq: np.ndarray, x: np.ndarray, h: float

@@ -8,13 +8,46 @@ Rates: dQ = 0, dp = kappa dq, dJ from Pinocchio, db = ddR + W (dR - J dq); all a
 
 from __future__ import annotations
 
+import math
+
+import numba
 import numpy as np
+import pinocchio as pin
 
 from problems.errors import ConfigError
 from problems.paths import Path
 from problems.robots import Robot
 from problems.schemes.base import Scheme, check_gain
 from problems.step import QPStep
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+@numba.njit(cache=True, nogil=True)
+def _terms(q, dq, q_ref, position, jac6, jac6_rate, path, kappa, w, drift_rate):
+    """p, J, b, dp, dJ, db from Pinocchio's outputs and the path's (4, 3) table; None
+    when the state is not finite. One compiled call: in numpy each 3-vector operation
+    would cost more than the arithmetic."""
+    n, m = q.size, 3
+    p, dp, J, dJ = np.empty(n), np.zeros(n), np.empty((m, n)), np.empty((m, n))
+    b, db = np.empty(m), np.empty(m)
+    total = 0.0
+    for k in range(n):
+        total += q[k] + dq[k]
+        p[k] = kappa * (q[k] - q_ref[k])
+        if drift_rate:
+            dp[k] = kappa * dq[k]
+    if not math.isfinite(total):  # a NaN or inf propagates into the sum
+        return None
+    for i in range(m):
+        drift = 0.0
+        for k in range(n):
+            J[i, k], dJ[i, k] = jac6[i, k], jac6_rate[i, k]
+            drift += jac6[i, k] * dq[k]
+        r, dr, ddr = path[0, i], path[1, i], path[2, i]
+        b[i] = dr + w * (r - position[i])
+        db[i] = ddr + w * (dr - drift)
+    return p, J, b, dp, dJ, db
 
 
 class RepetitiveMotion(Scheme):
@@ -67,21 +100,21 @@ class RepetitiveMotion(Scheme):
     def pose(
         self, t: float, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray | None = None
     ) -> QPStep:
-        q, dq = self._state(q, dq)
-        r, dr, ddr = self.path(t)
-        position, jac, jac_rate = self.robot.point_kinematics(q, dq)
-        w = self.feedback
-        return QPStep(
-            t=float(t),
-            Q=self._identity,
-            p=self.kappa * (q - self.q_ref),
-            J=jac,
-            b=dr + w * (r - position),
-            dQ=self._zero,
-            dp=self.kappa * dq if self.drift_rate else np.zeros(self.n),
-            dJ=jac_rate,
-            db=ddr + w * (dr - jac @ dq),
-        )
+        robot = self.robot
+        model, data, frame = robot.model, robot.data, robot.frame_id
+        q, dq = robot._q(q), robot._q(dq)
+        pin.computeJointJacobiansTimeVariation(model, data, q, dq)
+        position = pin.updateFramePlacement(model, data, frame).translation
+        jac = pin.getFrameJacobian(model, data, frame, _LWA)
+        jac_rate = pin.getFrameJacobianTimeVariation(model, data, frame, _LWA)
+        terms = _terms(
+            q, dq, self.q_ref, position, jac, jac_rate, self.path.table(t),
+            self.kappa, self.feedback, self.drift_rate,
+        )  # fmt: skip
+        if terms is None:
+            raise ValueError(f"{self.name}: the joint state is not finite (q={q}, dq={dq})")
+        p, J, b, dp, dJ, db = terms
+        return QPStep.trusted(float(t), self._identity, p, J, b, self._zero, dp, dJ, db)
 
     def advance(
         self, q: np.ndarray, dq: np.ndarray, x: np.ndarray, h: float
