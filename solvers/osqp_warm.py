@@ -72,6 +72,7 @@ class OSQPWarm(ProfiledSolver):
         self._solver.update(q=q, l=l, u=u, Px=px, Ax=ax)
         result = self._solver.solve(raise_error=False)
         info = result.info
+        raise_if_interrupted(info.status_val)
         if info.status_val not in _ACCEPTED:
             return Result.failure(step, f"osqp: {info.status}")
         inaccurate = info.status_val != osqp.SolverStatus.OSQP_SOLVED
@@ -80,3 +81,10 @@ class OSQPWarm(ProfiledSolver):
             setup_s=float(info.update_time), solve_s=float(info.solve_time),
             message=f"osqp: {info.status}" if inaccurate else "",
         )  # fmt: skip
+
+
+def raise_if_interrupted(status: Any) -> None:
+    """OSQP catches SIGINT during a solve and returns status OSQP_SIGINT instead of
+    letting Python see it: pass the user's Ctrl-C on, or the run would not stop."""
+    if status is not None and status == osqp.SolverStatus.OSQP_SIGINT:
+        raise KeyboardInterrupt

@@ -19,6 +19,7 @@ import scipy.sparse as sp
 from problems.errors import ConfigError
 from problems.step import QPStep
 from solvers.base import Result, Solver, package_version
+from solvers.osqp_warm import raise_if_interrupted
 from solvers.profiles import PROFILES, settings
 
 # qpsolvers calls OSQP's solve() without raise_error, and OSQP 1.x warns at every call.
@@ -98,6 +99,7 @@ class QpsolversCold(Solver):
 
     def _solve(self, step: QPStep, h: float, prepared: Any) -> Result:
         solution = qpsolvers.solve_problem(prepared, solver=self.backend, **self._settings)
+        raise_if_interrupted(getattr(solution.extras.get("info"), "status_val", None))
         if not solution.found or solution.x is None:
             return Result.failure(step, f"{self.name}: no solution found")
         lam = solution.y if solution.y is not None else np.full(step.m, np.nan)

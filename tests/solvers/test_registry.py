@@ -80,3 +80,14 @@ def test_checked_catches_wrong_shapes_and_nans():
     assert base.Result(np.zeros(3), np.zeros(1)).checked(step).status == "failed"
     assert base.Result(np.array([np.nan, 0.0]), np.zeros(1)).checked(step).status == "diverged"
     assert base.Result(np.zeros(2), np.zeros(1)).checked(step).ok
+
+
+def test_a_ctrl_c_caught_by_osqp_is_passed_on():
+    import osqp
+
+    from solvers.osqp_warm import raise_if_interrupted
+
+    with pytest.raises(KeyboardInterrupt):
+        raise_if_interrupted(osqp.SolverStatus.OSQP_SIGINT)
+    raise_if_interrupted(osqp.SolverStatus.OSQP_SOLVED)  # any other status: nothing
+    raise_if_interrupted(None)
