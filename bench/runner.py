@@ -24,7 +24,7 @@ import numpy as np
 import pandas as pd
 
 import solvers as solver_registry
-from bench import schema
+from bench import metrics, schema
 from bench.matrix import Cell, Job, Scenario, SolverSpec
 from problems import noise as noise_registry
 from problems import paths, robots, schemes
@@ -68,23 +68,38 @@ def _build(scenario: Scenario) -> _Problem:
 
 
 class _Recorder:
-    """Per-step metrics of one cell, kept for every step (the summary uses all)."""
+    """The steps of one cell: what the loop saw, kept per step in lists (cheap to append);
+    the metrics are computed for all steps at once when the cell ends."""
 
     def __init__(self, cell: Cell, solver_kind: str) -> None:
         self.cell = cell
         self.kind = solver_kind
-        self.rows: dict[str, list] = {
-            c.name: [] for c in schema.STEP_COLUMNS if c.name not in schema.KEY_NAMES
-        }
         self.wall_start = time.perf_counter()
+        self.results: list[Result] = []
+        self.elapsed: list[float] = []
 
-    def add(self, **values: Any) -> None:
-        for name, column in self.rows.items():
-            column.append(values.get(name, np.nan))
+    def add(self, result: Result, elapsed: float) -> None:
+        self.results.append(result)
+        self.elapsed.append(elapsed)
 
-    def output(self) -> CellOutput:
-        cell, scenario = self.cell, self.cell.scenario
-        frame = pd.DataFrame(self.rows)
+    def output(self, clean: list[QPStep], columns: dict[str, Any], x_star=None) -> CellOutput:
+        """The cell's tables from its results on the noise-free steps ``clean`` and the
+        per-step ``columns`` the loop kept (step, t, q, dq, ddq, drift, ...)."""
+        cell, scenario, results = self.cell, self.cell.scenario, self.results
+        count = len(results)
+        clean = clean[:count]
+        ok = np.array([r.status == "ok" for r in results])
+        x = np.array([r.x for r in results], dtype=float).reshape(count, -1)
+        lam = np.array([r.lam for r in results], dtype=float).reshape(count, -1)
+        rows = {name: values[:count] for name, values in columns.items()}
+        rows.update(metrics.accuracy(clean, x, lam, ok, None if x_star is None else x_star[:count]))
+        rows.update(
+            solve_s=self.elapsed, status=[r.status for r in results],
+            message=[r.message for r in results], backend_solve_s=[r.solve_s for r in results],
+            iterations=[r.iterations for r in results], x=list(np.where(ok[:, None], x, np.nan)),
+        )  # fmt: skip
+        frame = pd.DataFrame({name: rows.get(name, np.nan) for name in _STEP_VALUES})
+        frame = frame.astype({"backend_solve_s": float, "iterations": float})
         summary = _summarise(frame)
         summary.update(
             cell=cell.id, solver=cell.solver.label, solver_name=cell.solver.name, kind=self.kind,
@@ -101,6 +116,9 @@ class _Recorder:
         }.items():
             thinned[name] = value
         return CellOutput(cell.id, schema.conform(thinned, schema.STEP_COLUMNS), summary)
+
+
+_STEP_VALUES = [c.name for c in schema.STEP_COLUMNS if c.name not in schema.KEY_NAMES]
 
 
 def _last(series: pd.Series) -> float:
@@ -177,21 +195,6 @@ def _cell_timed_out(scenario: Scenario, start: float) -> bool:
     return scenario.cell_timeout > 0 and time.perf_counter() - start > scenario.cell_timeout
 
 
-def _accuracy(clean: QPStep, result) -> dict[str, float]:
-    """Metrics of a result against the noise-free step."""
-    out = {"cond_j": clean.condition_j()}
-    if not result.ok:
-        return out
-    primal, dual = clean.residuals(result.x, result.lam)
-    out.update(primal_res=primal, dual_res=dual, residual=clean.kkt_residual(result.x, result.lam))
-    try:
-        x_star, _ = clean.exact()
-        out["x_err"] = float(np.linalg.norm(result.x - x_star))
-    except SingularStepError:
-        pass  # no exact reference at a singular step: x_err stays NaN
-    return out
-
-
 def _pose(problem: _Problem, t: float, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray | None):
     """(clean step at the true state, noisy step the solvers receive)."""
     scheme, signal = problem.scheme, problem.noise
@@ -232,6 +235,7 @@ def _closed_loop(job: Job) -> list[CellOutput]:
     acceleration_level = scheme.level == "acceleration"
     q, dq = problem.q0.copy(), np.zeros(robot.n)
     ddq = np.zeros(robot.n)
+    clean_steps, qs, dqs, ddqs = [], [], [], []
     for k in range(scenario.steps):
         t = k * h
         clean, noisy = _pose(problem, t, q, dq, ddq if acceleration_level else None)
@@ -242,69 +246,78 @@ def _closed_loop(job: Job) -> list[CellOutput]:
             result, elapsed = Result.failure(noisy, message, status="timeout"), np.nan
         else:
             result, elapsed = _timed_solve(solver, noisy, h, scenario.step_timeout)
-        error = robot.position(q) - scheme.path(t)[0]
-        base = {
-            "step": k, "t": t, "solve_s": elapsed, "status": result.status, "message": result.message,
-            "backend_solve_s": result.solve_s, "iterations": result.iterations,
-            "pos_err_x": error[0], "pos_err_y": error[1], "pos_err_z": error[2],
-            "pos_err": float(np.linalg.norm(error)), "drift": float(np.linalg.norm(q - problem.q0)),
-            "q": q.copy(), "dq": dq.copy(), **_accuracy(clean, result),
-        }  # fmt: skip
+        recorder.add(result, elapsed)
+        clean_steps.append(clean)
+        qs.append(q)
+        dqs.append(dq)
         if not result.ok:
             # The robot cannot be driven without a solution: the cell ends here.
-            recorder.add(**base, ddq=np.full(robot.n, np.nan), x=np.full(robot.n, np.nan))
+            ddqs.append(np.full(robot.n, np.nan))
             break
         q_next, dq_next = scheme.advance(q, dq, result.x, h)
         ddq = (dq_next - dq) / h
-        recorder.add(**base, ddq=ddq, x=result.x.copy())
+        ddqs.append(ddq)
         q, dq = q_next, dq_next
-    return [recorder.output()]
+    count = len(qs)
+    times = np.arange(count) * h
+    error = np.array([robot.position(q) for q in qs]) - np.array([scheme.path(t)[0] for t in times])
+    columns = {
+        "step": np.arange(count), "t": times, "q": qs, "dq": dqs, "ddq": ddqs,
+        "pos_err_x": error[:, 0], "pos_err_y": error[:, 1], "pos_err_z": error[:, 2],
+        "pos_err": np.linalg.norm(error, axis=1),
+        "drift": np.linalg.norm(np.array(qs) - problem.q0, axis=1),
+    }  # fmt: skip
+    return [recorder.output(clean_steps, columns)]
 
 
 def _lockstep(job: Job) -> list[CellOutput]:
+    """The reference rollout first (posing every step once, noise applied once), then
+    each solver over all of its steps, then the metrics of each cell in one batch."""
     scenario = job.scenario
     problem = _build(scenario)
     for spec in job.solvers:
         _warm_up(spec, problem, scenario)
-    chosen = [(spec, _new_solver(spec)) for spec in job.solvers]
-    recorders = [
-        _Recorder(Cell(scenario, spec), solver_registry.info(spec.name)[0].kind)
-        for spec, _ in chosen
-    ]
     robot, scheme, h = problem.robot, problem.scheme, scenario.period
+    started = time.perf_counter()
     q, dq = problem.q0.copy(), np.zeros(robot.n)
+    clean_steps, noisy_steps, x_star, qs, dqs, ddqs = [], [], [], [], [], []
     for k in range(scenario.steps):
-        t = k * h
         # The reference rollout is driven by the exact solution of the noise-free step.
-        clean, noisy = _pose(problem, t, q, dq, None)
+        clean, noisy = _pose(problem, k * h, q, dq, None)
+        clean_steps.append(clean)
+        noisy_steps.append(noisy)
+        qs.append(q)
+        dqs.append(dq)
         try:
-            x_star, _ = clean.exact()
-            q_next, dq_next = scheme.advance(q, dq, x_star, h)
-            ddq = (dq_next - dq) / h
+            x = clean.exact()[0]
         except SingularStepError:
-            x_star, ddq = None, np.full(robot.n, np.nan)
-        shared = {
-            "step": k, "t": t, "drift": float(np.linalg.norm(q - problem.q0)),
-            "q": q.copy(), "dq": dq.copy(), "ddq": ddq,
-        }  # fmt: skip
-        out_of_time = _cell_timed_out(scenario, recorders[0].wall_start)
-        for (spec, solver), recorder in zip(chosen, recorders, strict=True):
-            if k == 0:
-                solver.reset(noisy, y0=spec.y0)
-            if out_of_time:
-                message = f"the cell ran past cell_timeout = {scenario.cell_timeout:g} s"
-                result, elapsed = Result.failure(noisy, message, status="timeout"), np.nan
-            else:
-                result, elapsed = _timed_solve(solver, noisy, h, scenario.step_timeout)
-            recorder.add(
-                **shared, solve_s=elapsed, status=result.status, message=result.message,
-                backend_solve_s=result.solve_s, iterations=result.iterations,
-                x=result.x.copy(), **_accuracy(clean, result),
-            )  # fmt: skip
-        if x_star is None or out_of_time:
-            break  # the reference cannot go on past a singular step, nor past the time limit
+            x_star.append(np.full(robot.n, np.nan))
+            ddqs.append(np.full(robot.n, np.nan))
+            break  # the reference cannot go on past a singular step
+        x_star.append(x)
+        q_next, dq_next = scheme.advance(q, dq, x, h)
+        ddqs.append((dq_next - dq) / h)
         q, dq = q_next, dq_next
-    return [recorder.output() for recorder in recorders]
+        if scenario.cell_timeout > 0 and time.perf_counter() - started > scenario.cell_timeout:
+            break  # no solver could finish the steps posed so far in time anyway
+    count = len(qs)
+    columns = {
+        "step": np.arange(count), "t": np.arange(count) * h, "q": qs, "dq": dqs, "ddq": ddqs,
+        "drift": np.linalg.norm(np.array(qs) - problem.q0, axis=1),
+    }  # fmt: skip
+    outputs = []
+    for spec in job.solvers:
+        solver = _new_solver(spec)
+        recorder = _Recorder(Cell(scenario, spec), solver_registry.info(spec.name)[0].kind)
+        solver.reset(noisy_steps[0], y0=spec.y0)
+        for noisy in noisy_steps:
+            if _cell_timed_out(scenario, recorder.wall_start):
+                message = f"the cell ran past cell_timeout = {scenario.cell_timeout:g} s"
+                recorder.add(Result.failure(noisy, message, status="timeout"), np.nan)
+                break  # the cell ends at its first step past the limit
+            recorder.add(*_timed_solve(solver, noisy, h, scenario.step_timeout))
+        outputs.append(recorder.output(clean_steps, columns, np.array(x_star)))
+    return outputs
 
 
 def run_job(job: Job) -> list[CellOutput]:

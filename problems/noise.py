@@ -25,7 +25,6 @@ Channels, i.e. where DeltaN enters:
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -130,10 +129,8 @@ class Noise:
         label = f"{self.kind} x{self.scale:g} on {self.channel}"
         # Z = [-p; b], so DeltaN's first n components subtract from p (or dp).
         if self.channel == "rate":
-            return dataclasses.replace(
-                step, dp=step.dp - delta[:n], db=step.db + delta[n:], noise=label
-            )
-        return dataclasses.replace(step, p=step.p - delta[:n], b=step.b + delta[n:], noise=label)
+            return step.with_changes(label, dp=step.dp - delta[:n], db=step.db + delta[n:])
+        return step.with_changes(label, p=step.p - delta[:n], b=step.b + delta[n:])
 
     def perturb_state(self, q: np.ndarray, t: float) -> np.ndarray:
         """Measured joint angles: q + DeltaN(t)[:n] on the state channel, else q."""

@@ -79,6 +79,19 @@ class QPStep:
         )  # fmt: skip
         return step
 
+    def with_changes(self, noise: str, **arrays: np.ndarray) -> QPStep:
+        """A copy with some arrays replaced (same shapes, checked) and a noise label;
+        cheaper than ``dataclasses.replace``, which re-checks every array."""
+        for name, value in arrays.items():
+            old = getattr(self, name)
+            if not isinstance(value, np.ndarray) or value.shape != old.shape:
+                got = getattr(value, "shape", type(value).__name__)
+                raise ValueError(f"QPStep.{name}: expected shape {old.shape}, got {got}")
+            value.setflags(write=False)
+        step = object.__new__(type(self))
+        step.__dict__.update(self.__dict__, noise=noise, _cache={}, **arrays)
+        return step
+
     @property
     def n(self) -> int:
         """Number of decision variables."""
