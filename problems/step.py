@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
 from problems.errors import SingularStepError
@@ -105,21 +106,20 @@ class QPStep:
     def kkt(self) -> tuple[np.ndarray, np.ndarray]:
         """KKT matrix A (n+m, n+m) and right-hand side Z (n+m,)."""
         if "kkt" not in self._cache:
-            self._cache["kkt"] = _frozen(
-                _kkt_matrix(self.Q, self.J), np.concatenate([-self.p, self.b])
-            )
+            self._cache["kkt"] = _frozen(kkt_matrix(self.Q, self.J), stacked(self.p, self.b))
         return self._cache["kkt"]
 
     def kkt_rate(self) -> tuple[np.ndarray, np.ndarray]:
         """Time derivatives dA and dZ of the KKT system."""
         if "kkt_rate" not in self._cache:
             self._cache["kkt_rate"] = _frozen(
-                _kkt_matrix(self.dQ, self.dJ), np.concatenate([-self.dp, self.db])
+                kkt_matrix(self.dQ, self.dJ), stacked(self.dp, self.db)
             )
         return self._cache["kkt_rate"]
 
     def exact(self) -> tuple[np.ndarray, np.ndarray]:
-        """The exact solution (x, lam) by a dense KKT solve.
+        """The exact solution (x, lam) by a dense KKT solve (LAPACK, in one compiled call
+        with the rank check).
 
         Raises
         ------
@@ -133,9 +133,8 @@ class QPStep:
                     f"t={self.t:.6g} s: J is rank deficient (singular values {singular}); "
                     "the constraint rows are dependent, e.g. the arm is at a singular pose"
                 )
-            a, z = self.kkt()
             try:
-                y = np.linalg.solve(a, z)
+                y = _kkt_solve(self.Q, self.p, self.J, self.b)
             except np.linalg.LinAlgError:
                 raise SingularStepError(
                     f"t={self.t:.6g} s: the KKT matrix is singular (Q is not positive "
@@ -147,8 +146,7 @@ class QPStep:
     def singular_values(self) -> np.ndarray:
         """Singular values of J, largest first (from the eigenvalues of J J', m x m)."""
         if "singular" not in self._cache:
-            eig = np.linalg.eigvalsh(self.J @ self.J.T)[::-1]
-            self._cache["singular"] = _frozen(np.sqrt(np.maximum(eig, 0.0)))[0]
+            self._cache["singular"] = _frozen(_singular_values(self.J))[0]
         return self._cache["singular"]
 
     def condition_j(self) -> float:
@@ -168,13 +166,48 @@ class QPStep:
         return float(np.linalg.norm(a @ np.concatenate([x, lam]) - z))
 
 
-def _kkt_matrix(q: np.ndarray, j: np.ndarray) -> np.ndarray:
-    n, m = q.shape[0], j.shape[0]
+_jit = numba.njit(cache=True, nogil=True)
+
+
+@_jit
+def kkt_matrix(q_mat, j_mat):
+    """[[Q, J'], [J, 0]]."""
+    n, m = q_mat.shape[0], j_mat.shape[0]
     a = np.zeros((n + m, n + m))
-    a[:n, :n] = q
-    a[:n, n:] = j.T
-    a[n:, :n] = j
+    for i in range(n):
+        for k in range(n):
+            a[i, k] = q_mat[i, k]
+    for i in range(m):
+        for k in range(n):
+            a[n + i, k] = a[k, n + i] = j_mat[i, k]
     return a
+
+
+@_jit
+def stacked(top, bottom):
+    """[-top; bottom]: Z = [-p; b] and dZ = [-dp; db]."""
+    n, m = top.size, bottom.size
+    out = np.empty(n + m)
+    for i in range(n):
+        out[i] = -top[i]
+    for i in range(m):
+        out[n + i] = bottom[i]
+    return out
+
+
+@_jit
+def _kkt_solve(q_mat, p, j_mat, b):
+    return np.linalg.solve(kkt_matrix(q_mat, j_mat), stacked(p, b))
+
+
+@_jit
+def _singular_values(j_mat):
+    gram = np.zeros((j_mat.shape[0], j_mat.shape[0]))
+    for i in range(j_mat.shape[0]):
+        for k in range(j_mat.shape[0]):
+            for c in range(j_mat.shape[1]):
+                gram[i, k] += j_mat[i, c] * j_mat[k, c]
+    return np.sqrt(np.maximum(np.linalg.eigvalsh(gram)[::-1], 0.0))
 
 
 def _frozen(*arrays: np.ndarray) -> tuple[np.ndarray, ...]:

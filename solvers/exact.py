@@ -11,22 +11,19 @@ from solvers.base import Result, Solver, package_version
 
 
 class ExactKKT(Solver):
-    """Solves A Y = Z with LAPACK (numpy.linalg.solve); stateless, ignores h."""
+    """Solves A Y = Z with LAPACK (:meth:`QPStep.exact`, the reference of every accuracy
+    figure, rank check included); stateless, ignores h."""
 
     name = "exact"
     kind = "conventional-cold"
 
     @property
     def version(self) -> str:
-        return package_version("numpy")
-
-    def prepare(self, step: QPStep) -> Any:
-        return step.kkt()
+        return package_version("numba")
 
     def _solve(self, step: QPStep, h: float, prepared: Any) -> Result:
-        a, z = prepared
-        y = np.linalg.solve(a, z)
-        return Result(y[: step.n], y[step.n :], "ok")
+        x, lam = step.exact()  # a SingularStepError becomes a "failed" result
+        return Result(x, lam, "ok")
 
     def solve_batch(self, steps: list[QPStep]) -> tuple[np.ndarray, np.ndarray]:
         """Solve many steps of one size at once (one batched LAPACK call), for lockstep

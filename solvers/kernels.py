@@ -17,6 +17,8 @@ import math
 import numba
 import numpy as np
 
+from problems.step import kkt_matrix, stacked
+
 #: Activation codes.
 LINEAR, POWER_SIGMOID, SINH, POWER = 0, 1, 2, 3
 #: Integral-term codes: none (Z-RNN), the running integral of E, E(t) t (authors' code).
@@ -59,32 +61,6 @@ def gain(params, t):
 
 
 @_jit
-def kkt(q_mat, j_mat):
-    """[[Q, J'], [J, 0]]."""
-    n, m = q_mat.shape[0], j_mat.shape[0]
-    a = np.zeros((n + m, n + m))
-    for i in range(n):
-        for k in range(n):
-            a[i, k] = q_mat[i, k]
-    for i in range(m):
-        for k in range(n):
-            a[n + i, k] = a[k, n + i] = j_mat[i, k]
-    return a
-
-
-@_jit
-def stacked(top, bottom):
-    """[-top; bottom]: Z = [-p; b] and dZ = [-dp; db]."""
-    n, m = top.size, bottom.size
-    out = np.empty(n + m)
-    for i in range(n):
-        out[i] = -top[i]
-    for i in range(m):
-        out[n + i] = bottom[i]
-    return out
-
-
-@_jit
 def affine(a, y, z):
     """a @ y - z (a loop: numba's matmul costs seconds to compile and a BLAS call here)."""
     out = np.empty(a.shape[0])
@@ -122,7 +98,7 @@ def _rhs_held(a, z, da, dz, y, integral, t, s, params):
 def step(q_mat, p, j_mat, b, dq_mat, dp, dj_mat, db, y, integral, t, h, params):
     """One control period: (Y, integral) advanced by h [s] from step data held over it,
     and ||A Y - Z|| of the incoming Y (the divergence check)."""
-    a, da = kkt(q_mat, j_mat), kkt(dq_mat, dj_mat)
+    a, da = kkt_matrix(q_mat, j_mat), kkt_matrix(dq_mat, dj_mat)
     z, dz = stacked(p, b), stacked(dp, db)
     residual = affine(a, y, z)
     error_norm = math.sqrt(residual @ residual)
