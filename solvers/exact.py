@@ -28,8 +28,11 @@ class ExactKKT(Solver):
     def solve_batch(self, steps: list[QPStep]) -> tuple[np.ndarray, np.ndarray]:
         """Solve many steps of one size at once (one batched LAPACK call), for lockstep
         cells whose states do not depend on this solver: (x (N, n), lam (N, m))."""
-        a = np.stack([s.kkt()[0] for s in steps])
-        z = np.stack([s.kkt()[1] for s in steps])
+        n, m = steps[0].n, steps[0].m
+        a = np.zeros((len(steps), n + m, n + m))
+        a[:, :n, :n] = [s.Q for s in steps]
+        jac = np.array([s.J for s in steps])
+        a[:, n:, :n], a[:, :n, n:] = jac, jac.transpose(0, 2, 1)
+        z = np.concatenate([[-s.p for s in steps], [s.b for s in steps]], axis=1)
         y = np.linalg.solve(a, z[..., None])[..., 0]
-        n = steps[0].n
         return y[:, :n], y[:, n:]
