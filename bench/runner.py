@@ -165,11 +165,17 @@ def _on_alarm(signum, frame):
     raise StepTimeout
 
 
+_SIGINT = {signal.SIGINT}
+
+
 def _timed_solve(solver, step: QPStep, h: float, limit: float = 0.0):
     """(checked result, solve time [s]). With a limit [s] a solve that runs past it is
     interrupted by SIGALRM where signals can be used (a worker's main thread) and is
     a "timeout"; elsewhere a solve that returns after the limit is one."""
     prepared = solver.prepare(step)
+    # Some backends (OSQP, SCS) catch SIGINT during a solve and return a status instead:
+    # hold a Ctrl-C until the solve is over, so that it always stops the run.
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, _SIGINT)
     armed = limit > 0 and threading.current_thread() is threading.main_thread()
     if armed:
         previous = signal.signal(signal.SIGALRM, _on_alarm)
@@ -184,6 +190,7 @@ def _timed_solve(solver, step: QPStep, h: float, limit: float = 0.0):
         if armed:
             signal.setitimer(signal.ITIMER_REAL, 0)
             signal.signal(signal.SIGALRM, previous)
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
     if result is None or (limit > 0 and elapsed > limit):
         result = Result.failure(
             step, f"the solve ran past step_timeout = {limit:g} s", status="timeout"
