@@ -127,21 +127,25 @@ class QPStep:
             If J has numerically deficient row rank or A is singular.
         """
         if "exact" not in self._cache:
-            singular = self.singular_values()
-            if singular[-1] <= RANK_TOLERANCE * max(singular[0], 1.0):
-                raise SingularStepError(
-                    f"t={self.t:.6g} s: J is rank deficient (singular values {singular}); "
-                    "the constraint rows are dependent, e.g. the arm is at a singular pose"
-                )
-            try:
-                y = _kkt_solve(self.Q, self.p, self.J, self.b)
-            except np.linalg.LinAlgError:
-                raise SingularStepError(
-                    f"t={self.t:.6g} s: the KKT matrix is singular (Q is not positive "
-                    "definite on the null space of J)"
-                ) from None
-            self._cache["exact"] = _frozen(y[: self.n], y[self.n :])
+            self._cache["exact"] = _frozen(*self.solve_exact())
         return self._cache["exact"]
+
+    def solve_exact(self) -> tuple[np.ndarray, np.ndarray]:
+        """What :meth:`exact` returns, computed anew (not cached): for timing a solve."""
+        singular = _singular_values(self.J)
+        if singular[-1] <= RANK_TOLERANCE * max(singular[0], 1.0):
+            raise SingularStepError(
+                f"t={self.t:.6g} s: J is rank deficient (singular values {singular}); "
+                "the constraint rows are dependent, e.g. the arm is at a singular pose"
+            )
+        try:
+            y = _kkt_solve(self.Q, self.p, self.J, self.b)
+        except np.linalg.LinAlgError:
+            raise SingularStepError(
+                f"t={self.t:.6g} s: the KKT matrix is singular (Q is not positive "
+                "definite on the null space of J)"
+            ) from None
+        return y[: self.n], y[self.n :]
 
     def singular_values(self) -> np.ndarray:
         """Singular values of J, largest first (from the eigenvalues of J J', m x m)."""

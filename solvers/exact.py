@@ -22,7 +22,8 @@ class ExactKKT(Solver):
         return package_version("numba")
 
     def _solve(self, step: QPStep, h: float, prepared: Any) -> Result:
-        x, lam = step.exact()  # a SingularStepError becomes a "failed" result
+        # Computed anew: step.exact() may already be cached by the harness's reference.
+        x, lam = step.solve_exact()  # a SingularStepError becomes a "failed" result
         return Result(x, lam, "ok")
 
     def solve_batch(self, steps: list[QPStep]) -> tuple[np.ndarray, np.ndarray]:
