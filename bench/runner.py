@@ -168,14 +168,43 @@ def _on_alarm(signum, frame):
 _SIGINT = {signal.SIGINT}
 
 
+class _HeldInterrupt:
+    """Holds Ctrl-C (SIGINT) over a loop of solves and lets it through between two of
+    them (:meth:`poll`, at most every ``interval`` seconds): some backends (OSQP, SCS)
+    catch SIGINT during a solve and return a status instead, so the run would go on.
+    One mask for the loop, not two system calls around every solve, which would cost
+    more than the cheapest solve."""
+
+    def __init__(self, interval: float = 0.05) -> None:
+        self.interval = interval
+        self._mask: set | None = None
+        self._last = 0.0
+
+    def __enter__(self) -> _HeldInterrupt:
+        self._mask = signal.pthread_sigmask(signal.SIG_BLOCK, _SIGINT)
+        self._last = time.perf_counter()
+        return self
+
+    def poll(self) -> None:
+        """Deliver a pending Ctrl-C now (as KeyboardInterrupt) if one is waiting."""
+        now = time.perf_counter()
+        if now - self._last < self.interval:
+            return
+        self._last = now
+        if signal.SIGINT in signal.sigpending():
+            signal.pthread_sigmask(signal.SIG_SETMASK, self._mask)  # the handler raises
+            signal.pthread_sigmask(signal.SIG_BLOCK, _SIGINT)  # if it did not (ignored)
+
+    def __exit__(self, *exc_info) -> None:
+        signal.pthread_sigmask(signal.SIG_SETMASK, self._mask)
+
+
 def _timed_solve(solver, step: QPStep, h: float, limit: float = 0.0):
     """(checked result, solve time [s]). With a limit [s] a solve that runs past it is
     interrupted by SIGALRM where signals can be used (a worker's main thread) and is
-    a "timeout"; elsewhere a solve that returns after the limit is one."""
+    a "timeout"; elsewhere a solve that returns after the limit is one. Call it inside
+    a :class:`_HeldInterrupt`."""
     prepared = solver.prepare(step)
-    # Some backends (OSQP, SCS) catch SIGINT during a solve and return a status instead:
-    # hold a Ctrl-C until the solve is over, so that it always stops the run.
-    mask = signal.pthread_sigmask(signal.SIG_BLOCK, _SIGINT)
     armed = limit > 0 and threading.current_thread() is threading.main_thread()
     if armed:
         previous = signal.signal(signal.SIGALRM, _on_alarm)
@@ -190,7 +219,6 @@ def _timed_solve(solver, step: QPStep, h: float, limit: float = 0.0):
         if armed:
             signal.setitimer(signal.ITIMER_REAL, 0)
             signal.signal(signal.SIGALRM, previous)
-        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
     if result is None or (limit > 0 and elapsed > limit):
         result = Result.failure(
             step, f"the solve ran past step_timeout = {limit:g} s", status="timeout"
@@ -225,9 +253,11 @@ def _warm_up(spec: SolverSpec, problem: _Problem, scenario: Scenario) -> None:
     q, dq = problem.q0.copy(), np.zeros(n)
     _, first = _pose(problem, 0.0, q, dq, np.zeros(n))
     solver.reset(first, y0=spec.y0)
-    for k in range(min(scenario.warmup_steps, scenario.steps)):
-        _, step = _pose(problem, k * scenario.period, q, dq, np.zeros(n))
-        solver.solve(step, scenario.period, solver.prepare(step))
+    with _HeldInterrupt() as held:
+        for k in range(min(scenario.warmup_steps, scenario.steps)):
+            _, step = _pose(problem, k * scenario.period, q, dq, np.zeros(n))
+            solver.solve(step, scenario.period, solver.prepare(step))
+            held.poll()
 
 
 def _closed_loop(job: Job) -> list[CellOutput]:
@@ -243,28 +273,30 @@ def _closed_loop(job: Job) -> list[CellOutput]:
     q, dq = problem.q0.copy(), np.zeros(robot.n)
     ddq = np.zeros(robot.n)
     clean_steps, qs, dqs, ddqs = [], [], [], []
-    for k in range(scenario.steps):
-        t = k * h
-        clean, noisy = _pose(problem, t, q, dq, ddq if acceleration_level else None)
-        if k == 0:
-            solver.reset(noisy, y0=spec.y0)
-        if _cell_timed_out(scenario, recorder.wall_start):
-            message = f"the cell ran past cell_timeout = {scenario.cell_timeout:g} s"
-            result, elapsed = Result.failure(noisy, message, status="timeout"), np.nan
-        else:
-            result, elapsed = _timed_solve(solver, noisy, h, scenario.step_timeout)
-        recorder.add(result, elapsed)
-        clean_steps.append(clean)
-        qs.append(q)
-        dqs.append(dq)
-        if not result.ok:
-            # The robot cannot be driven without a solution: the cell ends here.
-            ddqs.append(np.full(robot.n, np.nan))
-            break
-        q_next, dq_next = scheme.advance(q, dq, result.x, h)
-        ddq = (dq_next - dq) / h
-        ddqs.append(ddq)
-        q, dq = q_next, dq_next
+    with _HeldInterrupt() as held:
+        for k in range(scenario.steps):
+            held.poll()
+            t = k * h
+            clean, noisy = _pose(problem, t, q, dq, ddq if acceleration_level else None)
+            if k == 0:
+                solver.reset(noisy, y0=spec.y0)
+            if _cell_timed_out(scenario, recorder.wall_start):
+                message = f"the cell ran past cell_timeout = {scenario.cell_timeout:g} s"
+                result, elapsed = Result.failure(noisy, message, status="timeout"), np.nan
+            else:
+                result, elapsed = _timed_solve(solver, noisy, h, scenario.step_timeout)
+            recorder.add(result, elapsed)
+            clean_steps.append(clean)
+            qs.append(q)
+            dqs.append(dq)
+            if not result.ok:
+                # The robot cannot be driven without a solution: the cell ends here.
+                ddqs.append(np.full(robot.n, np.nan))
+                break
+            q_next, dq_next = scheme.advance(q, dq, result.x, h)
+            ddq = (dq_next - dq) / h
+            ddqs.append(ddq)
+            q, dq = q_next, dq_next
     count = len(qs)
     times = np.arange(count) * h
     error = np.array([robot.position(q) for q in qs]) - np.array([scheme.path(t)[0] for t in times])
@@ -317,12 +349,14 @@ def _lockstep(job: Job) -> list[CellOutput]:
         solver = _new_solver(spec)
         recorder = _Recorder(Cell(scenario, spec), solver_registry.info(spec.name)[0].kind)
         solver.reset(noisy_steps[0], y0=spec.y0)
-        for noisy in noisy_steps:
-            if _cell_timed_out(scenario, recorder.wall_start):
-                message = f"the cell ran past cell_timeout = {scenario.cell_timeout:g} s"
-                recorder.add(Result.failure(noisy, message, status="timeout"), np.nan)
-                break  # the cell ends at its first step past the limit
-            recorder.add(*_timed_solve(solver, noisy, h, scenario.step_timeout))
+        with _HeldInterrupt() as held:
+            for noisy in noisy_steps:
+                held.poll()
+                if _cell_timed_out(scenario, recorder.wall_start):
+                    message = f"the cell ran past cell_timeout = {scenario.cell_timeout:g} s"
+                    recorder.add(Result.failure(noisy, message, status="timeout"), np.nan)
+                    break  # the cell ends at its first step past the limit
+                recorder.add(*_timed_solve(solver, noisy, h, scenario.step_timeout))
         outputs.append(recorder.output(clean_steps, columns, np.array(x_star)))
     return outputs
 

@@ -25,8 +25,10 @@ Channels, i.e. where DeltaN enters:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from problems.errors import ConfigError
@@ -50,6 +52,32 @@ _HARMONIC = (
 _HARMONIC_COEFFICIENT = np.array([c for c, _, _ in _HARMONIC])
 _HARMONIC_IS_SINE = np.array([f is np.sin for _, f, _ in _HARMONIC])
 _HARMONIC_K = np.array([float(k) for _, _, k in _HARMONIC])
+
+_jit = numba.njit(cache=True, nogil=True)
+
+
+@_jit
+def _harmonic(t, duration, scale, size, coefficient, is_sine, k):
+    """scale * the 9-component pattern at w = pi t / T, repeated to ``size``."""
+    w = math.pi * t / duration
+    out = np.empty(size)
+    for i in range(size):
+        j = i % 9
+        phase = k[j] * w
+        out[i] = scale * (coefficient[j] * (math.sin(phase) if is_sine[j] else math.cos(phase)))
+    return out
+
+
+@_jit
+def _perturbed(top, bottom, delta, out):
+    """out = [top - delta[:n], bottom + delta[n:]]: Z = [-p; b], so DeltaN's first n
+    components subtract from p (or dp)."""
+    n = top.size
+    for i in range(n):
+        out[i] = top[i] - delta[i]
+    for i in range(bottom.size):
+        out[n + i] = bottom[i] + delta[n + i]
+
 
 #: kind -> (default scale, description)
 KINDS = {
@@ -94,7 +122,6 @@ class Noise:
     def sample(self, t: float, size: int) -> np.ndarray:
         """DeltaN(t), a vector of ``size`` components."""
         t = float(t)
-        index = np.arange(size)
         if self.vector is not None and len(self.vector) != size:
             raise ValueError(
                 f"noise {self.kind!r}: its vector has {len(self.vector)} entries, the step needs {size}"
@@ -102,17 +129,14 @@ class Noise:
         if self.kind == "none":
             base = np.zeros(size)
         elif self.kind == "constant":
-            base = (
-                np.array(self.vector) if self.vector is not None else (index % 9 + 1).astype(float)
-            )
+            base = np.array(self.vector) if self.vector is not None else (np.arange(size) % 9 + 1.0)
         elif self.kind == "linear":
             base = t * (np.array(self.vector) if self.vector is not None else np.ones(size))
         elif self.kind == "harmonic":
-            w = np.pi * t / self.duration
-            pattern = _HARMONIC_COEFFICIENT * np.where(
-                _HARMONIC_IS_SINE, np.sin(_HARMONIC_K * w), np.cos(_HARMONIC_K * w)
-            )
-            base = pattern[index % 9]
+            return _harmonic(
+                t, self.duration, self.scale, size,
+                _HARMONIC_COEFFICIENT, _HARMONIC_IS_SINE, _HARMONIC_K,
+            )  # fmt: skip
         else:
             # Key the generator on the time in integer nanoseconds, not on a call count.
             rng = np.random.default_rng([self.seed, round(t * 1e9)])
@@ -126,11 +150,18 @@ class Noise:
             return step
         n = step.n
         delta = self.sample(step.t if t is None else t, n + step.m)
-        label = f"{self.kind} x{self.scale:g} on {self.channel}"
-        # Z = [-p; b], so DeltaN's first n components subtract from p (or dp).
-        if self.channel == "rate":
-            return step.with_changes(label, dp=step.dp - delta[:n], db=step.db + delta[n:])
-        return step.with_changes(label, p=step.p - delta[:n], b=step.b + delta[n:])
+        rate = self.channel == "rate"
+        top, bottom = (step.dp, step.db) if rate else (step.p, step.b)
+        out = np.empty(n + step.m)
+        _perturbed(top, bottom, delta, out)
+        out.setflags(write=False)  # freezes both views
+        changes = {"dp": out[:n], "db": out[n:]} if rate else {"p": out[:n], "b": out[n:]}
+        return step.with_changes(self.label, **changes)
+
+    @property
+    def label(self) -> str:
+        """How a noisy step names its noise, e.g. "harmonic x1.5 on rate"."""
+        return f"{self.kind} x{self.scale:g} on {self.channel}"
 
     def perturb_state(self, q: np.ndarray, t: float) -> np.ndarray:
         """Measured joint angles: q + DeltaN(t)[:n] on the state channel, else q."""

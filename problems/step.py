@@ -73,6 +73,22 @@ class QPStep:
         checks (they cost more than posing), the arrays are still frozen."""
         for value in (Q, p, J, b, dQ, dp, dJ, db):
             value.flags.writeable = False
+        return cls._unchecked(t, Q, p, J, b, dQ, dp, dJ, db, finite_difference, noise)
+
+    @classmethod
+    def from_buffers(cls, t, Q, dQ, rows, rhs, finite_difference=(), noise=""):
+        """A step whose vectors and constraint matrices are views of two buffers a
+        compiled scheme filled (see :func:`new_buffers`): rows = [p; dp; J; dJ] (2 + 2m,
+        n) and rhs = [b; db] (2, m). Freezing the two buffers freezes every view, which
+        is much cheaper than freezing six arrays; Q and dQ must be frozen already."""
+        rows.setflags(write=False)
+        rhs.setflags(write=False)
+        m = rhs.shape[1]
+        p, dp, J, dJ = rows[0], rows[1], rows[2 : 2 + m], rows[2 + m :]
+        return cls._unchecked(t, Q, p, J, rhs[0], dQ, dp, dJ, rhs[1], finite_difference, noise)
+
+    @classmethod
+    def _unchecked(cls, t, Q, p, J, b, dQ, dp, dJ, db, finite_difference, noise):
         step = object.__new__(cls)
         step.__dict__.update(
             t=t, Q=Q, p=p, J=J, b=b, dQ=dQ, dp=dp, dJ=dJ, db=db,
@@ -132,19 +148,19 @@ class QPStep:
 
     def solve_exact(self) -> tuple[np.ndarray, np.ndarray]:
         """What :meth:`exact` returns, computed anew (not cached): for timing a solve."""
-        singular = _singular_values(self.J)
-        if singular[-1] <= RANK_TOLERANCE * max(singular[0], 1.0):
-            raise SingularStepError(
-                f"t={self.t:.6g} s: J is rank deficient (singular values {singular}); "
-                "the constraint rows are dependent, e.g. the arm is at a singular pose"
-            )
         try:
-            y = _kkt_solve(self.Q, self.p, self.J, self.b)
+            y = _rank_checked_solve(self.Q, self.p, self.J, self.b, RANK_TOLERANCE)
         except np.linalg.LinAlgError:
             raise SingularStepError(
                 f"t={self.t:.6g} s: the KKT matrix is singular (Q is not positive "
                 "definite on the null space of J)"
             ) from None
+        if not y.size:
+            raise SingularStepError(
+                f"t={self.t:.6g} s: J is rank deficient (singular values "
+                f"{_singular_values(self.J)}); the constraint rows are dependent, e.g. the "
+                "arm is at a singular pose"
+            )
         return y[: self.n], y[self.n :]
 
     def singular_values(self) -> np.ndarray:
@@ -200,7 +216,12 @@ def stacked(top, bottom):
 
 
 @_jit
-def _kkt_solve(q_mat, p, j_mat, b):
+def _rank_checked_solve(q_mat, p, j_mat, b, tolerance):
+    """Y = [x; lam] from A Y = Z, or an empty array when J is rank deficient (smallest
+    singular value <= tolerance * max(largest, 1)); one compiled call for both."""
+    singular = _singular_values(j_mat)
+    if singular[-1] <= tolerance * max(singular[0], 1.0):
+        return np.empty(0)
     return np.linalg.solve(kkt_matrix(q_mat, j_mat), stacked(p, b))
 
 
@@ -212,6 +233,11 @@ def _singular_values(j_mat):
             for c in range(j_mat.shape[1]):
                 gram[i, k] += j_mat[i, c] * j_mat[k, c]
     return np.sqrt(np.maximum(np.linalg.eigvalsh(gram)[::-1], 0.0))
+
+
+def new_buffers(n: int, m: int) -> tuple[np.ndarray, np.ndarray]:
+    """Empty (rows (2 + 2m, n), rhs (2, m)) for :meth:`QPStep.from_buffers`."""
+    return np.empty((2 + 2 * m, n)), np.empty((2, m))
 
 
 def _frozen(*arrays: np.ndarray) -> tuple[np.ndarray, ...]:

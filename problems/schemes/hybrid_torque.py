@@ -22,7 +22,7 @@ import pinocchio as pin
 from problems.paths import Path
 from problems.robots import Robot
 from problems.schemes.base import Scheme, check_gain
-from problems.step import QPStep
+from problems.step import QPStep, new_buffers
 
 #: Time step of the central difference of dJ dq along the motion [s].
 DRIFT_RATE_EPS = 1e-6
@@ -53,46 +53,55 @@ def _tmatmul(a, b):
 
 
 @_jit
-def _terms(q, dq, q_ref, position, jac6, jac6_rate, mass_upper, bias, path, gains):
-    """Q, p, J, b, dJ and the full M from Pinocchio's outputs (crba/RNEA fill only M's
-    upper triangle); None when the state is not finite."""
+def _terms(q, dq, q_ref, position, jac6, jac6_rate, mass_upper, bias, path, gains, out):
+    """Fill Q, p, J, b, dJ (out: square, rows, rhs as in QPStep.from_buffers, and the full
+    M in square[2]) from Pinocchio's outputs (crba/RNEA fill only M's upper triangle);
+    False when the state is not finite."""
+    square, rows, rhs = out
     n = q.size
     if not math.isfinite(q.sum() + dq.sum()):
-        return None
+        return False
     mu, alpha, beta, xi1, xi2 = gains[0], gains[1], gains[2], gains[3], gains[4]
-    mass = np.empty((n, n))
+    mass = square[2]
     for i in range(n):
         for k in range(n):
             mass[i, k] = mass_upper[i, k] if k >= i else mass_upper[k, i]
-    J, dJ = np.ascontiguousarray(jac6[:3]), np.ascontiguousarray(jac6_rate[:3])
-    Q = (1 - mu) * _tmatmul(mass, mass)
+    J, dJ = rows[2:5], rows[5:8]
+    J[:] = jac6[:3]
+    dJ[:] = jac6_rate[:3]
+    square[0] = (1 - mu) * _tmatmul(mass, mass)
     for i in range(n):
-        Q[i, i] += mu
+        square[0, i, i] += mu
     s = (xi1 + xi2) * dq + xi1 * xi2 * (q - q_ref)
-    p = mu * s + (1 - mu) * _matvec(mass.T, bias)
+    rows[0] = mu * s + (1 - mu) * _matvec(mass.T, bias)
     velocity_error = path[1] - _matvec(J, dq)
-    b = path[2] - _matvec(dJ, dq) + alpha * velocity_error + beta * (path[0] - position)
-    return Q, p, J, b, dJ, mass
+    rhs[0] = path[2] - _matvec(dJ, dq) + alpha * velocity_error + beta * (path[0] - position)
+    return True
 
 
 @_jit
 def _rate_terms(
-    q, dq, ddq, J, dJ, mass, bias, bias_dq, bias_ddq, coriolis, ahead, behind, eps, path, gains
+    q, dq, ddq, bias, bias_dq, bias_ddq, coriolis, ahead, behind, eps, path, gains, out
 ):
-    """dQ, dp, db; dM = C + C', dh = dh/dq dq + dh/ddq ddq, d(dJ dq)/dt from the two
-    drift evaluations ahead and behind along the motion."""
+    """Fill dQ, dp, db (out as in _terms, which filled the rest); dM = C + C', dh =
+    dh/dq dq + dh/ddq ddq, d(dJ dq)/dt from the two drift evaluations ahead and behind
+    along the motion."""
+    square, rows, rhs = out
+    mass, J, dJ = square[2], rows[2:5], rows[5:8]
     mu, alpha, beta, xi1, xi2 = gains[0], gains[1], gains[2], gains[3], gains[4]
     mass_rate = coriolis + coriolis.T
     bias_rate = _matvec(bias_dq, dq) + _matvec(bias_ddq, ddq)
     ds = (xi1 + xi2) * ddq + xi1 * xi2 * dq
     cross = _tmatmul(mass_rate, mass)
-    dQ = (1 - mu) * (cross + cross.T)
-    dp = mu * ds + (1 - mu) * (_matvec(mass_rate.T, bias) + _matvec(mass.T, bias_rate))
+    square[1] = (1 - mu) * (cross + cross.T)
+    rows[1] = mu * ds + (1 - mu) * (_matvec(mass_rate.T, bias) + _matvec(mass.T, bias_rate))
     drift = _matvec(dJ, dq)
     velocity_error = path[1] - _matvec(J, dq)
     drift_rate = (ahead - behind) / (2 * eps)
-    db = path[3] - drift_rate + alpha * (path[2] - drift - _matvec(J, ddq)) + beta * velocity_error
-    return dQ, dp, db
+    rhs[1] = (
+        path[3] - drift_rate + alpha * (path[2] - drift - _matvec(J, ddq)) + beta * velocity_error
+    )
+    return True
 
 
 class HybridTorque(Scheme):
@@ -173,24 +182,32 @@ class HybridTorque(Scheme):
         bias_dq, bias_ddq, mass = pin.computeRNEADerivatives(model, data, q, dq, robot._zero)
         bias = data.tau
         coriolis = pin.computeCoriolisMatrix(model, data, q, dq)
-        terms = _terms(q, dq, self.q_ref, position, jac, jac_rate, mass, bias, path, self._gains)
-        if terms is None:
+        n = robot.n
+        rows, rhs = new_buffers(n, 3)
+        out = (np.empty((3, n, n)), rows, rhs)  # square = [Q; dQ; M]
+        args = (position, jac, jac_rate, mass, bias, path, self._gains, out)
+        if not _terms(q, dq, self.q_ref, *args):
             raise ValueError(f"{self.name}: the joint state is not finite (q={q}, dq={dq})")
-        Q, p, J, b, dJ, mass = terms
+        square = out[0]
         if ddq is None:
-            zeros_n, zeros_mn = np.zeros_like(Q), np.zeros_like(J)
-            ddq = QPStep.trusted(t, Q, p, J, b, zeros_n, p * 0, zeros_mn, b * 0).exact()[0]
+            zeros_n, zeros_m = np.zeros(n), np.zeros(3)
+            plain = QPStep._unchecked(
+                t, square[0], rows[0], rows[2:5], rhs[0], square[0] * 0, zeros_n, rows[2:5] * 0,
+                zeros_m, (), "",
+            )  # fmt: skip
+            ddq = plain.solve_exact()[0]
         else:
             ddq = robot._q(ddq)
         eps = DRIFT_RATE_EPS
         ahead = self._drift(q + eps * dq, dq + eps * ddq).copy()
         behind = self._drift(q - eps * dq, dq - eps * ddq)
-        dQ, dp, db = _rate_terms(
-            q, dq, ddq, J, dJ, mass, bias, bias_dq, bias_ddq, coriolis, ahead, behind, eps,
-            path, self._gains,
+        _rate_terms(
+            q, dq, ddq, bias, bias_dq, bias_ddq, coriolis, ahead, behind, eps, path,
+            self._gains, out,
         )  # fmt: skip
-        return QPStep.trusted(
-            float(t), Q, p, J, b, dQ, dp, dJ, db, finite_difference=("db: d(dJ dq)/dt",)
+        square.setflags(write=False)
+        return QPStep.from_buffers(
+            float(t), square[0], square[1], rows, rhs, finite_difference=("db: d(dJ dq)/dt",)
         )
 
     def advance(

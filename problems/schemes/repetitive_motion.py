@@ -18,36 +18,34 @@ from problems.errors import ConfigError
 from problems.paths import Path
 from problems.robots import Robot
 from problems.schemes.base import Scheme, check_gain
-from problems.step import QPStep
+from problems.step import QPStep, new_buffers
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
 @numba.njit(cache=True, nogil=True)
-def _terms(q, dq, q_ref, position, jac6, jac6_rate, path, kappa, w, drift_rate):
-    """p, J, b, dp, dJ, db from Pinocchio's outputs and the path's (4, 3) table; None
-    when the state is not finite. One compiled call: in numpy each 3-vector operation
-    would cost more than the arithmetic."""
+def _terms(q, dq, q_ref, position, jac6, jac6_rate, path, kappa, w, drift_rate, rows, rhs):
+    """Fill rows = [p; dp; J; dJ] and rhs = [b; db] (QPStep.from_buffers) from
+    Pinocchio's outputs and the path's (4, 3) table; False when the state is not finite.
+    One compiled call: in numpy each 3-vector operation would cost more than the
+    arithmetic, and filling given buffers avoids boxing six returned arrays."""
     n, m = q.size, 3
-    p, dp, J, dJ = np.empty(n), np.zeros(n), np.empty((m, n)), np.empty((m, n))
-    b, db = np.empty(m), np.empty(m)
     total = 0.0
     for k in range(n):
         total += q[k] + dq[k]
-        p[k] = kappa * (q[k] - q_ref[k])
-        if drift_rate:
-            dp[k] = kappa * dq[k]
+        rows[0, k] = kappa * (q[k] - q_ref[k])
+        rows[1, k] = kappa * dq[k] if drift_rate else 0.0
     if not math.isfinite(total):  # a NaN or inf propagates into the sum
-        return None
+        return False
     for i in range(m):
         drift = 0.0
         for k in range(n):
-            J[i, k], dJ[i, k] = jac6[i, k], jac6_rate[i, k]
+            rows[2 + i, k], rows[2 + m + i, k] = jac6[i, k], jac6_rate[i, k]
             drift += jac6[i, k] * dq[k]
         r, dr, ddr = path[0, i], path[1, i], path[2, i]
-        b[i] = dr + w * (r - position[i])
-        db[i] = ddr + w * (dr - drift)
-    return p, J, b, dp, dJ, db
+        rhs[0, i] = dr + w * (r - position[i])
+        rhs[1, i] = ddr + w * (dr - drift)
+    return True
 
 
 class RepetitiveMotion(Scheme):
@@ -107,14 +105,13 @@ class RepetitiveMotion(Scheme):
         position = pin.updateFramePlacement(model, data, frame).translation
         jac = pin.getFrameJacobian(model, data, frame, _LWA)
         jac_rate = pin.getFrameJacobianTimeVariation(model, data, frame, _LWA)
-        terms = _terms(
+        rows, rhs = new_buffers(robot.n, 3)
+        if not _terms(
             q, dq, self.q_ref, position, jac, jac_rate, self.path.table(t),
-            self.kappa, self.feedback, self.drift_rate,
-        )  # fmt: skip
-        if terms is None:
+            self.kappa, self.feedback, self.drift_rate, rows, rhs,
+        ):  # fmt: skip
             raise ValueError(f"{self.name}: the joint state is not finite (q={q}, dq={dq})")
-        p, J, b, dp, dJ, db = terms
-        return QPStep.trusted(float(t), self._identity, p, J, b, self._zero, dp, dJ, db)
+        return QPStep.from_buffers(float(t), self._identity, self._zero, rows, rhs)
 
     def advance(
         self, q: np.ndarray, dq: np.ndarray, x: np.ndarray, h: float
