@@ -1,8 +1,9 @@
 """Executors: where jobs run. Serial (in process), a local process pool, or Dask.
 
 Every job runs through :func:`execute`, which pins BLAS to one thread (threadpoolctl) so
-that timings are single-threaded and cells do not compete for cores. Workers return
-their results to the parent, which writes the shards; no shared file system is needed.
+that timings are single-threaded and cells do not compete for cores. Workers encode
+their cells' shards (Parquet bytes) and return them to the parent, which writes them;
+no shared file system is needed, and the parent's serial share of the work is I/O only.
 """
 
 from __future__ import annotations
@@ -14,18 +15,20 @@ from contextlib import contextmanager
 from typing import Any
 
 from bench.matrix import Job
-from bench.runner import CellOutput, run_job
+from bench.runner import run_job
+from bench.store import EncodedCell, encode_cell
 from problems.errors import ConfigError
 
 EXECUTORS = ("serial", "process", "dask")
 
 
-def execute(job: Job) -> list[CellOutput]:
-    """Run one job with BLAS limited to one thread."""
+def execute(job: Job, matrix_hash: str) -> list[EncodedCell]:
+    """Run one job with BLAS limited to one thread; its cells' shards, encoded."""
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(limits=1):
-        return run_job(job)
+        outputs = run_job(job)
+    return [encode_cell(o.cell_id, o.steps, o.summary, matrix_hash) for o in outputs]
 
 
 class LostJob(Exception):
@@ -36,7 +39,8 @@ class LostJob(Exception):
 def executor(
     kind: str, jobs: int, scheduler: str | None = None, timeout: float = 10.0
 ) -> Iterator[Callable]:
-    """A ``submit_all(jobs) -> iterator of (job, outputs | exception)`` for ``kind``."""
+    """A ``submit_all(jobs, matrix_hash) -> iterator of (job, encoded cells | exception)``
+    for ``kind``."""
     if kind not in EXECUTORS:
         raise ConfigError(f"unknown executor {kind!r}; valid executors: {', '.join(EXECUTORS)}")
     if scheduler and kind != "dask":
@@ -47,24 +51,26 @@ def executor(
         context = multiprocessing.get_context("spawn")  # no fork of a threaded BLAS
         pool = cf.ProcessPoolExecutor(max_workers=jobs, mp_context=context)
         try:
-            yield lambda items: _futures(pool, items)
+            yield lambda items, matrix_hash: _futures(pool, items, matrix_hash)
         finally:
             pool.shutdown(wait=False, cancel_futures=True)
     else:
         with _dask_client(jobs, scheduler, timeout) as client:
-            yield lambda items: _dask(client, items)
+            yield lambda items, matrix_hash: _dask(client, items, matrix_hash)
 
 
-def _serial(items: Iterable[Job]) -> Iterator[tuple[Job, Any]]:
+def _serial(items: Iterable[Job], matrix_hash: str) -> Iterator[tuple[Job, Any]]:
     for job in items:
         try:
-            yield job, execute(job)
+            yield job, execute(job, matrix_hash)
         except Exception as exc:  # a bug in a cell must not end the run
             yield job, exc
 
 
-def _futures(pool: cf.Executor, items: Iterable[Job]) -> Iterator[tuple[Job, Any]]:
-    futures = {pool.submit(execute, job): job for job in items}
+def _futures(
+    pool: cf.Executor, items: Iterable[Job], matrix_hash: str
+) -> Iterator[tuple[Job, Any]]:
+    futures = {pool.submit(execute, job, matrix_hash): job for job in items}
     try:
         for future in cf.as_completed(futures):
             job = futures[future]
@@ -103,10 +109,10 @@ def _dask_client(jobs: int, scheduler: str | None, timeout: float):
             yield client
 
 
-def _dask(client, items: Iterable[Job]) -> Iterator[tuple[Job, Any]]:
+def _dask(client, items: Iterable[Job], matrix_hash: str) -> Iterator[tuple[Job, Any]]:
     from dask.distributed import as_completed
 
-    futures = {client.submit(execute, job, pure=False): job for job in items}
+    futures = {client.submit(execute, job, matrix_hash, pure=False): job for job in items}
     try:
         for future in as_completed(futures):
             job = futures[future]

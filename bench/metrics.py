@@ -11,10 +11,14 @@ For step k with data (Q, p, J, b) and a solution (x, lam):
 
 from __future__ import annotations
 
+from operator import attrgetter
+
 import numpy as np
 
 from problems.errors import SingularStepError
 from problems.step import RANK_TOLERANCE, QPStep
+
+_PARTS = attrgetter("Q", "p", "J", "b")
 
 
 def singular_values(jacobians: np.ndarray) -> np.ndarray:
@@ -55,10 +59,7 @@ def accuracy(
     """Per-step metrics (each (K,)) of solutions x (K, n), lam (K, m) on the noise-free
     ``steps``; NaN where ``ok`` is False (cond_j is always given). ``x_star`` (K, n):
     exact solutions already known (else computed here)."""
-    Q = np.stack([s.Q for s in steps])
-    p = np.stack([s.p for s in steps])
-    J = np.stack([s.J for s in steps])
-    b = np.stack([s.b for s in steps])
+    Q, p, J, b = (np.array(parts) for parts in zip(*map(_PARTS, steps), strict=True))
     singular = singular_values(J)
     with np.errstate(divide="ignore", invalid="ignore"):
         cond = np.where(singular[:, -1] > 0, singular[:, 0] / singular[:, -1], np.inf)

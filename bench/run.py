@@ -124,16 +124,16 @@ def run(
 
     def one_pass(submit_all, jobs_to_run):
         lost_jobs = []
-        for job, outcome in submit_all(jobs_to_run):
+        for job, outcome in submit_all(jobs_to_run, matrix_hash):
             if isinstance(outcome, Exception):
                 lost_jobs.append(job)
                 for cell in job.cells:
                     report.lost[cell.id] = f"{type(outcome).__name__}: {outcome}"
                 continue
-            for output in outcome:
-                directory.write_cell(output.cell_id, output.steps, output.summary, matrix_hash)
-                report.ran.append(output.cell_id)
-                report.lost.pop(output.cell_id, None)
+            for cell in outcome:
+                directory.write_encoded(cell)
+                report.ran.append(cell.cell_id)
+                report.lost.pop(cell.cell_id, None)
             bar.update(len(job.solvers), job.steps)
         return lost_jobs
 

@@ -299,7 +299,7 @@ def _closed_loop(job: Job) -> list[CellOutput]:
             q, dq = q_next, dq_next
     count = len(qs)
     times = np.arange(count) * h
-    error = np.array([robot.position(q) for q in qs]) - np.array([scheme.path(t)[0] for t in times])
+    error = robot.positions(np.array(qs)) - scheme.path.positions(times)
     columns = {
         "step": np.arange(count), "t": times, "q": qs, "dq": dqs, "ddq": ddqs,
         "pos_err_x": error[:, 0], "pos_err_y": error[:, 1], "pos_err_z": error[:, 2],

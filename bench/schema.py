@@ -105,13 +105,16 @@ def conform(frame: pd.DataFrame, columns: tuple[Column, ...]) -> pd.DataFrame:
     missing = [name for name in names if name not in frame.columns]
     if missing:
         raise ValueError(f"table lacks columns {missing}")
-    out = frame.loc[:, names].copy()
+    data = {}
     for column in columns:
+        values = frame[column.name]
         if column.dtype == "list":
-            out[column.name] = [np.asarray(v, dtype=float) for v in out[column.name]]
+            arrays = [np.asarray(v, dtype=float) for v in values]
+            data[column.name] = pd.Series(arrays, index=frame.index, dtype=object)
         else:
-            out[column.name] = out[column.name].astype(column.dtype)
-    return out
+            data[column.name] = values.astype(column.dtype)
+    # One frame built from the columns: assigning them one by one costs far more.
+    return pd.DataFrame(data, index=frame.index)
 
 
 def check(frame: pd.DataFrame, columns: tuple[Column, ...], source: str) -> pd.DataFrame:

@@ -20,7 +20,7 @@ import json
 import os
 import tempfile
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import pandas as pd
 import pyarrow as pa
@@ -81,19 +81,59 @@ def _table(frame: pd.DataFrame, matrix_hash: str, cell: str = "") -> pa.Table:
     return table.replace_schema_metadata(metadata)
 
 
-def write_parquet(path: Path, frame: pd.DataFrame, matrix_hash: str, cell: str = "") -> None:
-    """Atomically write ``frame`` as Parquet, tagged with the matrix hash."""
+def parquet_bytes(frame: pd.DataFrame, matrix_hash: str, cell: str = "") -> bytes:
+    """``frame`` as Parquet (zstd), tagged with the matrix hash (and the cell)."""
     sink = pa.BufferOutputStream()
     pq.write_table(_table(frame, matrix_hash, cell), sink, compression="zstd")
-    atomic_write_bytes(path, sink.getvalue().to_pybytes())
+    return sink.getvalue().to_pybytes()
+
+
+def write_parquet(path: Path, frame: pd.DataFrame, matrix_hash: str, cell: str = "") -> None:
+    """Atomically write ``frame`` as Parquet, tagged with the matrix hash."""
+    atomic_write_bytes(path, parquet_bytes(frame, matrix_hash, cell))
+
+
+class EncodedCell(NamedTuple):
+    """A finished cell's two shards, encoded where the cell ran (a worker), so that the
+    parent, which writes every shard, only writes bytes.
+
+    Attributes
+    ----------
+    cell_id
+        The cell.
+    steps, summary
+        The steps and summary shards as Parquet bytes (see :func:`encode_cell`).
+    """
+
+    cell_id: str
+    steps: bytes
+    summary: bytes
+
+
+def encode_cell(
+    cell_id: str, steps: pd.DataFrame, summary: dict[str, Any], matrix_hash: str
+) -> EncodedCell:
+    """A cell's steps table and summary row as its two shards' bytes."""
+    frame = schema.conform(pd.DataFrame([summary]), schema.SUMMARY_COLUMNS)
+    return EncodedCell(
+        cell_id,
+        parquet_bytes(steps, matrix_hash, cell_id),
+        parquet_bytes(frame, matrix_hash, cell_id),
+    )
 
 
 def read_parquet(
     path: Path, columns: tuple[schema.Column, ...], matrix_hash: str | None
 ) -> pd.DataFrame:
     """Read a table and check its schema and (when given) its matrix hash."""
+    return _frame(_read_table(path, matrix_hash), columns, str(path))
+
+
+def _read_table(path: Path, matrix_hash: str | None) -> pa.Table:
+    """The Arrow table in ``path``, its matrix hash checked (when given)."""
     try:
-        table = pq.read_table(path)
+        # ParquetFile, not read_table: the dataset layer costs more than a small shard.
+        table = pq.ParquetFile(path).read(use_threads=False)
     except FileNotFoundError:
         raise ConfigError(f"{path}: missing") from None
     except (pa.ArrowInvalid, OSError) as exc:
@@ -103,11 +143,39 @@ def read_parquet(
         raise ConfigError(
             f"{path}: belongs to another run (matrix hash {found or 'none'}, expected {matrix_hash})"
         )
+    return table
+
+
+def _frame(table: pa.Table, columns: tuple[schema.Column, ...], source: str) -> pd.DataFrame:
     frame = table.to_pandas()
     for column in columns:
         if column.dtype == "string" and column.name in frame:
             frame[column.name] = frame[column.name].astype("string")
-    return schema.check(frame, columns, str(path))
+    return schema.check(frame, columns, source)
+
+
+def _gather(
+    paths: list[Path], columns: tuple[schema.Column, ...], sort: tuple[str, ...], matrix_hash: str
+) -> pa.Table | None:
+    """The shards in ``paths`` as one Arrow table sorted by ``sort`` (stable), or None
+    when there are none. Concatenated in Arrow: one pandas conversion, not one per shard."""
+    names = [column.name for column in columns]
+    tables = []
+    for path in paths:
+        table = _read_table(path, matrix_hash)
+        if table.column_names != names:
+            _frame(table, columns, str(path))  # raises, naming what is wrong
+        tables.append(table)
+    if not tables:
+        return None
+    try:
+        table = pa.concat_tables(tables, promote_options="permissive")
+    except (pa.ArrowInvalid, pa.ArrowTypeError) as exc:
+        raise ConfigError(f"{paths[0].parent}: shards of different schemas ({exc})") from None
+    metadata = dict(table.schema.metadata or {})
+    metadata.pop(_CELL_KEY, None)
+    table = table.replace_schema_metadata(metadata)
+    return table.sort_by([(name, "ascending") for name in sort])
 
 
 def shard_name(cell_id: str) -> str:
@@ -222,33 +290,32 @@ class RunDirectory:
         self, cell_id: str, steps: pd.DataFrame, summary: dict[str, Any], matrix_hash: str
     ) -> None:
         """Write a cell's shards: steps first, summary last (the summary marks it done)."""
-        stem = shard_name(cell_id)
-        write_parquet(self.shards / f"{stem}.steps.parquet", steps, matrix_hash, cell_id)
-        frame = schema.conform(pd.DataFrame([summary]), schema.SUMMARY_COLUMNS)
-        write_parquet(self.shards / f"{stem}.summary.parquet", frame, matrix_hash, cell_id)
+        self.write_encoded(encode_cell(cell_id, steps, summary, matrix_hash))
+
+    def write_encoded(self, cell: EncodedCell) -> None:
+        """Write a cell's encoded shards: steps first, summary last (it marks it done)."""
+        stem = shard_name(cell.cell_id)
+        atomic_write_bytes(self.shards / f"{stem}.steps.parquet", cell.steps)
+        atomic_write_bytes(self.shards / f"{stem}.summary.parquet", cell.summary)
 
     def consolidate(self, matrix_hash: str) -> tuple[pd.DataFrame, pd.DataFrame]:
         """Gather the shards into the sorted run tables (written atomically)."""
-        summaries = [
-            read_parquet(p, schema.SUMMARY_COLUMNS, matrix_hash)
-            for p in sorted(self.shards.glob("*.summary.parquet"))
-        ]
-        steps = [
-            read_parquet(p, schema.STEP_COLUMNS, matrix_hash)
-            for p in sorted(self.shards.glob("*.steps.parquet"))
-        ]
-        summary = (
-            pd.concat(summaries, ignore_index=True) if summaries else _empty(schema.SUMMARY_COLUMNS)
-        )
-        step_table = pd.concat(steps, ignore_index=True) if steps else _empty(schema.STEP_COLUMNS)
-        summary = summary.sort_values(list(schema.SUMMARY_SORT), kind="stable").reset_index(
-            drop=True
-        )
-        step_table = step_table.sort_values(list(schema.STEP_SORT), kind="stable").reset_index(
-            drop=True
-        )
-        write_parquet(self.path / STEPS, step_table, matrix_hash)
-        write_parquet(self.path / SUMMARY, summary, matrix_hash)
+        tables = []
+        for pattern, columns, sort, name in (
+            ("*.steps.parquet", schema.STEP_COLUMNS, schema.STEP_SORT, STEPS),
+            ("*.summary.parquet", schema.SUMMARY_COLUMNS, schema.SUMMARY_SORT, SUMMARY),
+        ):
+            table = _gather(sorted(self.shards.glob(pattern)), columns, sort, matrix_hash)
+            if table is None:
+                frame = _empty(columns)
+                write_parquet(self.path / name, frame, matrix_hash)
+            else:
+                frame = _frame(table, columns, str(self.shards / pattern))
+                sink = pa.BufferOutputStream()
+                pq.write_table(table, sink, compression="zstd")
+                atomic_write_bytes(self.path / name, sink.getvalue().to_pybytes())
+            tables.append(frame)
+        step_table, summary = tables
         atomic_write_bytes(self.path / SUMMARY_CSV, summary.to_csv(index=False).encode())
         return step_table, summary
 

@@ -156,7 +156,7 @@ class Noise:
         _perturbed(top, bottom, delta, out)
         out.setflags(write=False)  # freezes both views
         changes = {"dp": out[:n], "db": out[n:]} if rate else {"p": out[:n], "b": out[n:]}
-        return step.with_changes(self.label, **changes)
+        return step._replaced(self.label, changes)  # right shapes, frozen above
 
     @property
     def label(self) -> str:

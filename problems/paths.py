@@ -140,6 +140,14 @@ def _known_derivatives(code, t, duration, size, start, origin) -> np.ndarray:
     return _combine(x, y, timing, size, start, origin)
 
 
+@_jit
+def _known_positions(code, times, duration, size, start, origin) -> np.ndarray:
+    out = np.empty((times.size, 3))
+    for k in range(times.size):
+        out[k] = _known_derivatives(code, times[k], duration, size, start, origin)[0]
+    return out
+
+
 @dataclass(frozen=True)
 class Path:
     """A desired path R(t) = origin + size * (c(phi(t)) - c(0)).
@@ -185,6 +193,15 @@ class Path:
         timing = _time_map(float(t), self.duration)
         x, y = self.curve(timing[0])
         return _combine(x, y, timing, self.size, self._start, self.origin)
+
+    def positions(self, times: np.ndarray) -> np.ndarray:
+        """R at each of the times (K,) [s]: (K, 3) [m] (one compiled call for the curves
+        defined here)."""
+        times = np.asarray(times, dtype=float).reshape(-1)
+        if self._code >= 0:
+            args = (self.duration, self.size, self._start, self.origin)
+            return _known_positions(self._code, times, *args)
+        return np.array([self.table(t)[0] for t in times]).reshape(-1, 3)
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """R(t), dR/dt, d2R/dt2 at time t [s]: (3,) each [m, m/s, m/s^2]."""

@@ -105,6 +105,10 @@ class QPStep:
                 got = getattr(value, "shape", type(value).__name__)
                 raise ValueError(f"QPStep.{name}: expected shape {old.shape}, got {got}")
             value.setflags(write=False)
+        return self._replaced(noise, arrays)
+
+    def _replaced(self, noise: str, arrays: dict[str, np.ndarray]) -> QPStep:
+        """with_changes without the checks, for arrays of the right shapes, frozen."""
         step = object.__new__(type(self))
         step.__dict__.update(self.__dict__, noise=noise, _cache={}, **arrays)
         return step

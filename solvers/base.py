@@ -16,10 +16,10 @@ from dataclasses import dataclass, field
 from importlib.metadata import PackageNotFoundError, version
 from typing import Any, ClassVar
 
-import numba
 import numpy as np
 
 from problems.step import QPStep
+from solvers.kernels import all_finite
 
 #: Result statuses.
 STATUSES = ("ok", "failed", "diverged", "timeout")
@@ -94,19 +94,9 @@ class Result:
                 step,
                 f"wrong shapes: x {x.shape}, lam {lam.shape}; expected ({step.n},), ({step.m},)",
             )
-        if not (_all_finite(x) and _all_finite(lam)):
+        if not (all_finite(x) and all_finite(lam)):
             return Result.failure(step, "non-finite solution", status="diverged")
         return self
-
-
-@numba.njit(cache=True, nogil=True)
-def _all_finite(values):
-    """Whether every entry is finite (one compiled loop: numpy's isfinite + all on a
-    9-vector costs more than the solve of the cheapest solver)."""
-    for value in values.flat:
-        if not np.isfinite(value):
-            return False
-    return True
 
 
 @dataclass

@@ -121,3 +121,13 @@ def step(q_mat, p, j_mat, b, dq_mat, dp, dj_mat, db, y, integral, t, h, params):
             dy, error = _rhs_held(a, z, da, dz, y, integral, t, s, params)
             y, integral = y + dt * dy, integral + dt * error
     return y, integral, error_norm
+
+
+@_jit
+def all_finite(values):
+    """Whether every entry is finite (one compiled loop: numpy's isfinite and all on a
+    9-vector cost more than the solve of the cheapest solver)."""
+    for value in values.flat:
+        if not np.isfinite(value):
+            return False
+    return True

@@ -86,6 +86,7 @@ class ZRNN(Solver):
     _integral: np.ndarray | None = field(default=None, init=False, repr=False)
     _halted: str = field(default="", init=False, repr=False)
     _kernel_params: np.ndarray = field(default=None, init=False, repr=False)
+    _stable_period: float = field(default=math.nan, init=False, repr=False)
 
     def __post_init__(self) -> None:
         self._phi = Activation(self.activation, float(self.xi), self.p)
@@ -151,6 +152,7 @@ class ZRNN(Solver):
         self._integral = np.zeros(size)
         self._halted = ""
         self._kernel_params = self._params()
+        self._stable_period = math.nan
 
     def _params(self) -> np.ndarray:
         """The parameters in the layout of :data:`solvers.kernels.PARAMS`."""
@@ -178,8 +180,10 @@ class ZRNN(Solver):
     def _solve(self, step: QPStep, h: float, prepared: Any) -> Result:
         if self._y is None:
             return Result.failure(step, f"{self.name}: reset() was not called before solve()")
-        if not self._halted:
+        if not self._halted and h != self._stable_period:
             self._halted = self._stability_violation(step.t, h)
+            if not self._halted and type(self).gain is ZRNN.gain:
+                self._stable_period = h  # a constant gain: stable at every t for this h
         if self._halted:
             return Result.failure(step, self._halted, status="diverged")
         output = self._y
@@ -194,7 +198,7 @@ class ZRNN(Solver):
             )
             return Result.failure(step, self._halted, status="diverged")
         self._y, self._integral = y, integral
-        if not math.isfinite(y.sum() + integral.sum()):  # a NaN or inf propagates into the sum
+        if not (kernels.all_finite(y) and kernels.all_finite(integral)):
             # The output is still valid; the next step reports the divergence.
             self._halted = f"{self.name} diverged at t={step.t + h:.6g} s: non-finite state"
         n = step.n

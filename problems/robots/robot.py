@@ -132,6 +132,16 @@ class Robot:
         pin.forwardKinematics(self.model, self.data, self._q(q))
         return pin.updateFramePlacement(self.model, self.data, self.frame_id).translation.copy()
 
+    def positions(self, qs: np.ndarray) -> np.ndarray:
+        """F(q) for each row of qs (K, n): (K, 3) [m]."""
+        qs = np.asarray(qs, dtype=float).reshape(-1, self.n)
+        model, data, frame = self.model, self.data, self.frame_id
+        out = np.empty((len(qs), 3))
+        for k, q in enumerate(qs):
+            pin.forwardKinematics(model, data, q)
+            out[k] = pin.updateFramePlacement(model, data, frame).translation
+        return out
+
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         """Position Jacobian J(q) = dF/dq, (3, n) [m/rad]."""
         jac = pin.computeFrameJacobian(self.model, self.data, self._q(q), self.frame_id, _LWA)
