@@ -13,7 +13,7 @@ moves both alike. The figures and their targets (issue 7):
 
 and the scaling studies: cell cost against the number of steps, per-step costs against
 the number of joints (6, 7, 12, 24, 48), process-pool speed-up with 2 workers, Dask's
-overhead against the process pool, peak memory.
+overhead against the process pool (whole runs; the pool's best of two), peak memory.
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ import csv
 import dataclasses
 import gc
 import resource
+import statistics
 import time
 from pathlib import Path
 from typing import Any
@@ -293,28 +294,46 @@ def _closed_loop_job(duration: float) -> Job:
     return _job("closed-loop", ["ie-rnn"], duration)
 
 
-def harness_figures() -> list[Figure]:
-    job = _lockstep_job(["exact"], 2.0)
-    start = time.perf_counter()
-    (output,) = run_job(job)
-    wall = time.perf_counter() - start
-    steps = output.summary["steps"]
-    solve = output.summary["solve_us_median"] * 1e-6
-    overhead = wall / steps - solve
-    start = time.perf_counter()
-    run_job(_closed_loop_job(8.0))
-    real_time = time.perf_counter() - start
+def harness_figures(repeat: int = 5) -> list[Figure]:
+    """Medians over ``repeat`` runs of each (the first run of a job in a process pays
+    for imports and compilation caches: one unrecorded run first)."""
+    lockstep, closed_loop = _lockstep_job(["exact"], 2.0), _closed_loop_job(8.0)
+    run_job(lockstep)
+    overheads, solves, real_times, batched = [], [], [], []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        (output,) = run_job(lockstep)
+        wall = time.perf_counter() - start
+        solve = output.summary["solve_us_median"] * 1e-6
+        overheads.append(wall / output.summary["steps"] - solve)
+        solves.append(solve)
+    for _ in range(max(repeat // 2, 1)):
+        start = time.perf_counter()
+        run_job(closed_loop)
+        real_times.append(time.perf_counter() - start)
     lock = _fresh_steps(2000)
     exact = solvers.load("exact")
-    start = time.perf_counter_ns()
-    exact.solve_batch(lock)
-    batched = (time.perf_counter_ns() - start) * 1e-9 / len(lock)
+    for _ in range(3 * repeat):  # 5 ms each: more rounds for a stable median
+        start = time.perf_counter_ns()
+        exact.solve_batch(lock)
+        batched.append((time.perf_counter_ns() - start) * 1e-9 / len(lock))
+    median = statistics.median
     return [
-        Figure("harness overhead per lockstep step / exact solve", overhead, solve, 1.0),
-        Figure("closed-loop 8 s task at 1 kHz with ie-rnn: wall time / 8 s", real_time, 8.0, 0.02),
+        Figure(
+            "harness overhead per lockstep step / exact solve",
+            median(overheads),
+            median(solves),
+            1.0,
+        ),
+        Figure(
+            "closed-loop 8 s task at 1 kHz with ie-rnn: wall time / 8 s",
+            median(real_times),
+            8.0,
+            0.02,
+        ),
         Figure(
             "lockstep exact, batched over a cell's steps: time per step [us]",
-            batched * 1e6,
+            median(batched) * 1e6,
             1.0,
             2.0,
             "us",
@@ -402,26 +421,34 @@ def slopes(rows: list[dict[str, Any]]) -> dict[str, float]:
     return out
 
 
-def scaling_cores(duration: float = 0.5) -> list[dict[str, Any]]:
-    """The paper matrix shortened to ``duration`` through serial-in-pool (jobs 1),
-    the process pool with 2 workers, and a Dask LocalCluster with 2 workers."""
+def scaling_cores(duration: float = 0.5, rounds: int = 2) -> list[dict[str, Any]]:
+    """The paper matrix shortened to ``duration`` through the process pool with 1 and 2
+    workers, interleaved, ``rounds`` times each (the best wall time of each is kept: the
+    machine is shared, the best is the least disturbed run), and once through a Dask
+    LocalCluster with 2 workers."""
     import tempfile
 
     paper = matrices.load("paper").select(duration=duration)
-    rows = []
+    walls: dict[tuple[str, int], list[float]] = {}
     with tempfile.TemporaryDirectory(prefix="ndqp-perf-") as scratch:
-        for executor, jobs in (("process", 1), ("process", 2), ("dask", 2)):
-            start = time.perf_counter()
-            runner.run(
-                paper,
-                Path(scratch) / f"{executor}-{jobs}",
-                executor=executor,
-                jobs=jobs,
-                progress=None,
-            )
-            rows.append({"executor": executor, "jobs": jobs, "cells": len(paper.cells),
-                         "wall_s": time.perf_counter() - start})  # fmt: skip
-    return rows
+        for round_ in range(rounds):
+            # Dask only once: its figure is reported, without a target.
+            configs = (("process", 1), ("process", 2)) + ((("dask", 2),) if round_ == 0 else ())
+            for executor, jobs in configs:
+                start = time.perf_counter()
+                runner.run(
+                    paper,
+                    Path(scratch) / f"{executor}-{jobs}-{round_}",
+                    executor=executor,
+                    jobs=jobs,
+                    progress=None,
+                )
+                walls.setdefault((executor, jobs), []).append(time.perf_counter() - start)
+    return [
+        {"executor": executor, "jobs": jobs, "cells": len(paper.cells), "wall_s": min(times),
+         "runs": len(times)}
+        for (executor, jobs), times in walls.items()
+    ]  # fmt: skip
 
 
 def peak_memory_mb() -> float:
@@ -472,7 +499,7 @@ def main(out: str | Path, cores: bool = True) -> list[Figure]:
     core_rows = scaling_cores() if cores else []
     wall = {(r["executor"], r["jobs"]): r["wall_s"] for r in core_rows}
     if core_rows:
-        speedup = "speed-up, process pool 2 workers against 1 (paper, 0.5 s; target >= 1.7)"
+        speedup = "speed-up, process pool 2 workers against 1 (paper, 0.5 s, best of 2)"
         figures_list.append(
             Figure(speedup, wall[("process", 1)], wall[("process", 2)], 1.7, higher_is_better=True)
         )

@@ -119,7 +119,9 @@ def run(
     matrix_hash = matrix.hash
     done = directory.open(matrix_hash, matrix.name, resume, overwrite)
     report = RunReport(directory.path, skipped=sorted(done))
-    pending = matrix.jobs(done)
+    # Longest first (by steps): the last jobs to finish are then short ones, which keeps
+    # the workers busy until the end.
+    pending = sorted(matrix.jobs(done), key=lambda job: job.steps, reverse=True)
     bar = Progress(sum(len(j.solvers) for j in pending), sum(j.steps for j in pending), progress)
 
     def one_pass(submit_all, jobs_to_run):

@@ -187,3 +187,15 @@ def test_overwrite_replaces_only_a_runs_files(quick_run, tmp_path):
     assert len(report.summary) == len(other.cells) == 4
     assert (copy / "notes.txt").read_text() == "mine"
     assert len(list((copy / store.SHARDS).glob("*.summary.parquet"))) == 4
+
+
+def test_a_shard_with_other_columns_stops_consolidation_and_is_named(quick_run, tmp_path):
+    copy = tmp_path / "copy"
+    shutil.copytree(quick_run.directory, copy)
+    directory, matrix_hash = store.RunDirectory(copy), quick_run_hash(quick_run)
+    shard = sorted(directory.shards.glob("*.steps.parquet"))[3]
+    frame = store.read_parquet(shard, schema.STEP_COLUMNS, matrix_hash).drop(columns=["drift"])
+    store.write_parquet(shard, frame, matrix_hash)
+    with pytest.raises(ConfigError, match=rf"{shard.name}: not an ndqp table .*'drift'"):
+        directory.consolidate(matrix_hash)
+    assert store.load_run(copy)[1].equals(quick_run.summary)  # the run's tables untouched

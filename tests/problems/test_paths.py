@@ -83,3 +83,14 @@ def test_bad_parameters_are_reported(kwargs, message):
 def test_unknown_path_lists_names():
     with pytest.raises(ConfigError, match="valid names: butterfly, circle, lissajous, starfish"):
         paths.load("heart")
+
+
+@pytest.mark.parametrize("name", paths.names())
+def test_positions_at_many_times_match_one_at_a_time(name):
+    path = paths.load(name, origin=ORIGIN)
+    times = np.linspace(0.0, 8.0, 17)
+    expected = np.array([path(t)[0] for t in times])
+    np.testing.assert_array_equal(path.positions(times), expected)
+    # A curve defined outside the module takes the general (uncompiled) route.
+    custom = paths.Path("custom", lambda phi: path.curve(phi), 8.0, path.size, path.origin)
+    np.testing.assert_allclose(custom.positions(times), expected, atol=1e-15)

@@ -140,3 +140,11 @@ def test_example_robot_data_arms(name):
     assert robot.n in (6, 7)
     singular = np.linalg.svd(robot.jacobian(robot.q0), compute_uv=False)
     assert singular.min() > 0.05  # the start pose is well away from singularities
+
+
+@pytest.mark.parametrize("name", ALL_ROBOTS)
+def test_positions_of_many_states_match_one_at_a_time(name, rng):
+    robot = robots.load(name)
+    qs = np.array([random_state(robot, rng)[0] for _ in range(5)])
+    expected = np.array([robot.position(q) for q in qs])
+    np.testing.assert_array_equal(robot.positions(qs), expected)

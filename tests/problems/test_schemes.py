@@ -145,3 +145,19 @@ def test_state_of_wrong_size_is_rejected():
         scheme.pose(0.0, np.zeros(7), np.zeros(7))
     with pytest.raises(ValueError, match="not finite"):
         scheme.pose(0.0, np.full(6, np.nan), np.zeros(6))
+
+
+@pytest.mark.parametrize("scheme_name", list(SCHEME_PARAMS))
+def test_posed_and_noisy_steps_are_read_only(scheme_name, rng):
+    """Every solver receives the same step objects: none may alter them."""
+    from problems import noise
+
+    scheme = make(scheme_name, "jaco2")
+    q, dq, ddq = random_state(scheme.robot, rng)
+    clean = scheme.pose(0.5, q, dq, ddq)
+    for channel in ("rate", "value"):
+        noisy = noise.load("harmonic", channel=channel).apply(clean)
+        for step in (clean, noisy):
+            for name in ("Q", "p", "J", "b", "dQ", "dp", "dJ", "db"):
+                with pytest.raises(ValueError, match="read-only"):
+                    getattr(step, name).flat[0] = 1.0
