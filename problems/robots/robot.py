@@ -53,6 +53,9 @@ class Dynamics(NamedTuple):
     bias_ddq: np.ndarray
 
 
+_FLOAT = np.dtype(float)
+
+
 class Robot:
     """A serial arm whose task is the position of one end-effector frame.
 
@@ -108,6 +111,7 @@ class Robot:
         self.description = description
         self._lower = np.tril_indices(model.nv, -1)
         self._zero = np.zeros(model.nv)
+        self._shape = (model.nv,)
 
     @property
     def n(self) -> int:
@@ -118,8 +122,10 @@ class Robot:
         return f"Robot({self.name!r}, n={self.n}, frame={self.frame!r})"
 
     def _q(self, q: np.ndarray) -> np.ndarray:
+        if q.__class__ is np.ndarray and q.dtype is _FLOAT and q.shape == self._shape:
+            return q  # the common case, checked in a few attribute lookups
         q = np.asarray(q, dtype=float)
-        if q.shape != (self.n,):
+        if q.shape != self._shape:
             raise ValueError(
                 f"{self.name}: expected a joint vector of shape ({self.n},), got {q.shape}"
             )
