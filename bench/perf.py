@@ -363,13 +363,16 @@ def scaling_steps() -> list[dict[str, Any]]:
 def scaling_dof(
     names=("jaco2", "panda", "chain-12", "chain-24", "chain-48"),
 ) -> list[dict[str, Any]]:
-    """Per-step cost of posing (Repetitive Motion, circle) and of each solver against n."""
-    rows = []
+    """Per-step cost of posing (Repetitive Motion, circle) and of each solver against n,
+    every (robot, what) pair interleaved with all others, so that a slow spell of the
+    machine spreads over all robots instead of bending the curves."""
+    functions, sizes = {}, {}
     for name in names:
         try:
             robot = robots.load(name)
         except Exception:  # an optional robot (panda needs the robots extra)
             continue
+        sizes[name] = robot.n
         path = paths.load("circle", origin=robot.position(robot.q0))
         scheme = schemes.load("repetitive-motion", robot, path)
         q, dq = robot.q0.copy(), np.zeros(robot.n)
@@ -378,8 +381,7 @@ def scaling_dof(
             step = scheme.pose(k * 1e-3, q, dq)
             steps.append(step)
             q, dq = scheme.advance(q, dq, step.exact()[0], 1e-3)
-        functions = {"pose": lambda: scheme.pose(0.5, q, dq)}
-        chosen = {}
+        functions[name, "pose"] = lambda scheme=scheme, q=q, dq=dq: scheme.pose(0.5, q, dq)
         for solver_name in (
             "ie-rnn",
             "z-rnn",
@@ -393,21 +395,19 @@ def scaling_dof(
                 continue
             solver = solvers.load(solver_name)
             solver.reset(steps[0])
-            chosen[solver_name] = solver
             state = {"i": 0}
 
-            def call(solver=solver, state=state):
+            def call(solver=solver, state=state, steps=steps):
                 step = steps[state["i"] % len(steps)]
                 state["i"] += 1
                 solver.solve(step, 1e-3, solver.prepare(step))
 
-            functions[solver_name] = call
-        times = interleaved(functions, rounds=7, repeat=50)
-        rows.extend(
-            {"robot": name, "n": robot.n, "what": key, "us_per_step": value * 1e6}
-            for key, value in times.items()
-        )
-    return rows
+            functions[name, solver_name] = call
+    times = interleaved(functions, rounds=7, repeat=50)
+    return [
+        {"robot": name, "n": sizes[name], "what": what, "us_per_step": value * 1e6}
+        for (name, what), value in times.items()
+    ]
 
 
 def slopes(rows: list[dict[str, Any]]) -> dict[str, float]:

@@ -574,7 +574,10 @@ def performance_section(directory: Path, meta: dict) -> str:
             [r["executor"], str(int(r["jobs"])), str(int(r["cells"])), fmt(r["wall_s"])]
             for _, r in frame.iterrows()
         ]
-        lines.append("\nThe paper matrix shortened to 0.5 s per task, by executor:\n")
+        lines.append(
+            "\nThe paper matrix shortened to 0.5 s per task, by executor (the process pool's "
+            "best of two interleaved runs, Dask once):\n"
+        )
         lines.append(_markdown_table(["executor", "workers", "cells", "wall [s]"], rows))
     if (perf / "scaling_dof.png").is_file():
         lines.append("\n![Per-step cost against the number of joints](perf/scaling_dof.png)\n")
