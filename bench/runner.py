@@ -84,76 +84,89 @@ class _Recorder:
 
     def output(self, clean: list[QPStep], columns: dict[str, Any], x_star=None) -> CellOutput:
         """The cell's tables from its results on the noise-free steps ``clean`` and the
-        per-step ``columns`` the loop kept (step, t, q, dq, ddq, drift, ...)."""
+        per-step ``columns`` the loop kept (step, t, q, dq, ddq, drift, ...). The summary
+        uses every step; only the recorded steps become table rows."""
         cell, scenario, results = self.cell, self.cell.scenario, self.results
         count = len(results)
-        clean = clean[:count]
-        ok = np.array([r.status == "ok" for r in results])
+        status = np.array([r.status for r in results], dtype=object)
+        ok = status == "ok"
         x = np.array([r.x for r in results], dtype=float).reshape(count, -1)
         lam = np.array([r.lam for r in results], dtype=float).reshape(count, -1)
-        rows = {name: values[:count] for name, values in columns.items()}
-        rows.update(metrics.accuracy(clean, x, lam, ok, None if x_star is None else x_star[:count]))
-        rows.update(
-            solve_s=self.elapsed, status=[r.status for r in results],
-            message=[r.message for r in results], backend_solve_s=[r.solve_s for r in results],
-            iterations=[r.iterations for r in results], x=list(np.where(ok[:, None], x, np.nan)),
+        values = {name: column[:count] for name, column in columns.items()}
+        star = None if x_star is None else x_star[:count]
+        values.update(metrics.accuracy(clean[:count], x, lam, ok, star))
+        values.update(
+            solve_s=np.array(self.elapsed, dtype=float), status=status,
+            message=np.array([r.message for r in results], dtype=object),
+            backend_solve_s=np.array([r.solve_s for r in results], dtype=float),
+            iterations=np.array([r.iterations for r in results], dtype=float),
+            x=np.where(ok[:, None], x, np.nan),
         )  # fmt: skip
-        frame = pd.DataFrame({name: rows.get(name, np.nan) for name in _STEP_VALUES})
-        frame = frame.astype({"backend_solve_s": float, "iterations": float})
-        summary = _summarise(frame)
+        summary = _summarise(values, count, ok)
         summary.update(
             cell=cell.id, solver=cell.solver.label, solver_name=cell.solver.name, kind=self.kind,
             wall_s=time.perf_counter() - self.wall_start, **scenario.keys(),
         )  # fmt: skip
-        keep = frame["step"] % scenario.record_every == 0
-        keep.iloc[-1] = True  # always keep the last step
-        keep |= frame["status"] != "ok"  # and every failure
-        thinned = frame.loc[keep].reset_index(drop=True)
-        for name, value in {
-            "cell": cell.id,
-            "solver": cell.solver.label,
-            **scenario.keys(),
-        }.items():
-            thinned[name] = value
-        return CellOutput(cell.id, schema.conform(thinned, schema.STEP_COLUMNS), summary)
+        keep = np.asarray(values["step"]) % scenario.record_every == 0
+        keep[-1] = True  # always keep the last step
+        keep |= ~ok  # and every failure
+        rows = np.flatnonzero(keep)
+        data = {}
+        for name in _STEP_VALUES:
+            column = values.get(name)
+            if column is None:
+                data[name] = np.full(len(rows), np.nan)
+            elif isinstance(column, list):  # per-step arrays (q, dq, ddq)
+                data[name] = [column[k] for k in rows]
+            elif name in _LIST_VALUES:  # a (steps, n) array: one array per row
+                data[name] = list(column[rows])
+            else:
+                data[name] = column[rows]
+        keys = {"cell": cell.id, "solver": cell.solver.label, **scenario.keys()}
+        for name, value in keys.items():  # in the dict: adding columns to a frame costs more
+            data[name] = np.full(len(rows), value, dtype=object if isinstance(value, str) else None)
+        frame = pd.DataFrame(data)
+        return CellOutput(cell.id, schema.conform(frame, schema.STEP_COLUMNS), summary)
 
 
 _STEP_VALUES = [c.name for c in schema.STEP_COLUMNS if c.name not in schema.KEY_NAMES]
+_LIST_VALUES = {c.name for c in schema.STEP_COLUMNS if c.dtype == "list"}
 
 
-def _last(series: pd.Series) -> float:
-    valid = series.dropna()
-    return float(valid.iloc[-1]) if len(valid) else np.nan
+def _nan_reduce(function, values: np.ndarray) -> float:
+    """function over the non-NaN values, NaN when there are none."""
+    values = np.asarray(values, dtype=float)
+    valid = values[~np.isnan(values)]
+    return float(function(valid)) if valid.size else np.nan
 
 
-def _max(series: pd.Series) -> float:
-    return float(series.max()) if series.notna().any() else np.nan
+def _last(values: np.ndarray) -> float:
+    return _nan_reduce(lambda valid: valid[-1], values)
 
 
-def _median(series: pd.Series) -> float:
-    return float(series.median()) if series.notna().any() else np.nan
-
-
-def _summarise(frame: pd.DataFrame) -> dict[str, Any]:
-    bad = frame[frame["status"] != "ok"]
-    times_us = frame.loc[frame["status"] == "ok", "solve_s"].to_numpy() * 1e6
+def _summarise(values: dict[str, Any], count: int, ok: np.ndarray) -> dict[str, Any]:
+    """The summary row from every step's values (arrays of length ``count``)."""
+    nan = np.full(count, np.nan)
+    pos_err, x_err = values.get("pos_err", nan), values["x_err"]
+    times_us = values["solve_s"][ok] * 1e6
     percentiles = np.percentile(times_us, [50, 90, 99]) if len(times_us) else [np.nan] * 3
+    bad = np.flatnonzero(~ok)
     return {
-        "steps": len(frame),
+        "steps": count,
         "failures": len(bad),
-        "pos_err_max": _max(frame["pos_err"]),
-        "pos_err_final": float(frame["pos_err"].iloc[-1]) if len(frame) else np.nan,
-        "x_err_max": _max(frame["x_err"]),
-        "x_err_final": _last(frame["x_err"]),
-        "x_err_median": _median(frame["x_err"]),
-        "residual_final": _last(frame["residual"]),
-        "residual_median": _median(frame["residual"]),
-        "drift_final": float(frame["drift"].iloc[-1]) if len(frame) else np.nan,
+        "pos_err_max": _nan_reduce(np.max, pos_err),
+        "pos_err_final": float(pos_err[-1]) if count else np.nan,
+        "x_err_max": _nan_reduce(np.max, x_err),
+        "x_err_final": _last(x_err),
+        "x_err_median": _nan_reduce(np.median, x_err),
+        "residual_final": _last(values["residual"]),
+        "residual_median": _nan_reduce(np.median, values["residual"]),
+        "drift_final": float(values["drift"][-1]) if count else np.nan,
         "solve_us_median": float(percentiles[0]),
         "solve_us_p90": float(percentiles[1]),
         "solve_us_p99": float(percentiles[2]),
-        "status": str(bad["status"].iloc[0]) if len(bad) else "ok",
-        "message": str(bad["message"].iloc[0]) if len(bad) else "",
+        "status": str(values["status"][bad[0]]) if len(bad) else "ok",
+        "message": str(values["message"][bad[0]]) if len(bad) else "",
     }
 
 

@@ -111,6 +111,8 @@ def conform(frame: pd.DataFrame, columns: tuple[Column, ...]) -> pd.DataFrame:
         if column.dtype == "list":
             arrays = [np.asarray(v, dtype=float) for v in values]
             data[column.name] = pd.Series(arrays, index=frame.index, dtype=object)
+        elif str(values.dtype) == column.dtype:
+            data[column.name] = values  # already right: no copy
         else:
             data[column.name] = values.astype(column.dtype)
     # One frame built from the columns: assigning them one by one costs far more.
