@@ -76,16 +76,21 @@ class QPStep:
         return cls._unchecked(t, Q, p, J, b, dQ, dp, dJ, db, finite_difference, noise)
 
     @classmethod
-    def from_buffers(cls, t, Q, dQ, rows, rhs, finite_difference=(), noise=""):
+    def from_buffers(cls, t, Q, dQ, rows, rhs, finite_difference=(), noise="", exact=None):
         """A step whose vectors and constraint matrices are views of two buffers a
         compiled scheme filled (see :func:`new_buffers`): rows = [p; dp; J; dJ] (2 + 2m,
         n) and rhs = [b; db] (2, m). Freezing the two buffers freezes every view, which
-        is much cheaper than freezing six arrays; Q and dQ must be frozen already."""
+        is much cheaper than freezing six arrays; Q and dQ must be frozen already.
+        ``exact``: (x, lam) of this very (Q, p, J, b) when the scheme already solved it
+        (what :meth:`exact` returns then, without solving again)."""
         rows.setflags(write=False)
         rhs.setflags(write=False)
         m = rhs.shape[1]
         p, dp, J, dJ = rows[0], rows[1], rows[2 : 2 + m], rows[2 + m :]
-        return cls._unchecked(t, Q, p, J, rhs[0], dQ, dp, dJ, rhs[1], finite_difference, noise)
+        step = cls._unchecked(t, Q, p, J, rhs[0], dQ, dp, dJ, rhs[1], finite_difference, noise)
+        if exact is not None:
+            step._cache["exact"] = _frozen(*exact)
+        return step
 
     @classmethod
     def _unchecked(cls, t, Q, p, J, b, dQ, dp, dJ, db, finite_difference, noise):

@@ -188,14 +188,15 @@ class HybridTorque(Scheme):
         args = (position, jac, jac_rate, mass, bias, path, self._gains, out)
         if not _terms(q, dq, self.q_ref, *args):
             raise ValueError(f"{self.name}: the joint state is not finite (q={q}, dq={dq})")
-        square = out[0]
+        square, exact = out[0], None
         if ddq is None:
             zeros_n, zeros_m = np.zeros(n), np.zeros(3)
             plain = QPStep._unchecked(
                 t, square[0], rows[0], rows[2:5], rhs[0], square[0] * 0, zeros_n, rows[2:5] * 0,
                 zeros_m, (), "",
             )  # fmt: skip
-            ddq = plain.solve_exact()[0]
+            exact = plain.solve_exact()  # the step's own exact solution: kept, see below
+            ddq = exact[0]
         else:
             ddq = robot._q(ddq)
         eps = DRIFT_RATE_EPS
@@ -207,8 +208,9 @@ class HybridTorque(Scheme):
         )  # fmt: skip
         square.setflags(write=False)
         return QPStep.from_buffers(
-            float(t), square[0], square[1], rows, rhs, finite_difference=("db: d(dJ dq)/dt",)
-        )
+            float(t), square[0], square[1], rows, rhs, finite_difference=("db: d(dJ dq)/dt",),
+            exact=exact,
+        )  # fmt: skip
 
     def advance(
         self, q: np.ndarray, dq: np.ndarray, x: np.ndarray, h: float

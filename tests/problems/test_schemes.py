@@ -161,3 +161,14 @@ def test_posed_and_noisy_steps_are_read_only(scheme_name, rng):
             for name in ("Q", "p", "J", "b", "dQ", "dp", "dJ", "db"):
                 with pytest.raises(ValueError, match="read-only"):
                     getattr(step, name).flat[0] = 1.0
+
+
+def test_hybrid_torque_keeps_the_solution_it_solved_for_its_rates(rng):
+    """Posed without ddq, the scheme solves the step's own QP for the rates; exact()
+    returns that solution, which must be the step's (not a stale or other one)."""
+    scheme = make("hybrid-torque", "jaco2-exp2", "butterfly")
+    q, dq, _ = random_state(scheme.robot, rng)
+    step = scheme.pose(0.7, q, dq)
+    assert "exact" in step._cache
+    for cached, fresh in zip(step.exact(), step.solve_exact(), strict=True):
+        np.testing.assert_array_equal(cached, fresh)
