@@ -243,14 +243,28 @@ def _cell_timed_out(scenario: Scenario, start: float) -> bool:
     return scenario.cell_timeout > 0 and time.perf_counter() - start > scenario.cell_timeout
 
 
-def _pose(problem: _Problem, t: float, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray | None):
-    """(clean step at the true state, noisy step the solvers receive)."""
+def _pose(
+    problem: _Problem, t: float, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray | None,
+    delta: np.ndarray | None = None,
+):  # fmt: skip
+    """(clean step at the true state, noisy step the solvers receive); ``delta``: the
+    rate or value noise at t, when already sampled."""
     scheme, signal = problem.scheme, problem.noise
     clean = scheme.pose(t, q, dq, ddq)
     if signal.channel == "state" and signal.kind != "none":
         measured = scheme.pose(t, signal.perturb_state(q, t), dq, ddq)
         return clean, measured
-    return clean, signal.apply(clean)
+    return clean, signal.apply(clean, delta=delta)
+
+
+def _noise_samples(problem: _Problem, scenario: Scenario) -> np.ndarray | None:
+    """The rate or value noise at every step time, sampled at once (None for none and
+    for state noise)."""
+    signal = problem.noise
+    if signal.kind == "none" or signal.channel == "state":
+        return None
+    size = problem.scheme.n + problem.scheme.m
+    return signal.samples(np.arange(scenario.steps) * scenario.period, size)
 
 
 def _new_solver(spec: SolverSpec):
@@ -286,11 +300,13 @@ def _closed_loop(job: Job) -> list[CellOutput]:
     q, dq = problem.q0.copy(), np.zeros(robot.n)
     ddq = np.zeros(robot.n)
     clean_steps, qs, dqs, ddqs = [], [], [], []
+    deltas = _noise_samples(problem, scenario)
     with _HeldInterrupt() as held:
         for k in range(scenario.steps):
             held.poll()
             t = k * h
-            clean, noisy = _pose(problem, t, q, dq, ddq if acceleration_level else None)
+            delta = None if deltas is None else deltas[k]
+            clean, noisy = _pose(problem, t, q, dq, ddq if acceleration_level else None, delta)
             if k == 0:
                 solver.reset(noisy, y0=spec.y0)
             if _cell_timed_out(scenario, recorder.wall_start):
@@ -332,12 +348,17 @@ def _lockstep(job: Job) -> list[CellOutput]:
     robot, scheme, h = problem.robot, problem.scheme, scenario.period
     started = time.perf_counter()
     q, dq = problem.q0.copy(), np.zeros(robot.n)
+    signal = problem.noise
+    measured = signal.channel == "state" and signal.kind != "none"
     clean_steps, noisy_steps, x_star, qs, dqs, ddqs = [], [], [], [], [], []
     for k in range(scenario.steps):
         # The reference rollout is driven by the exact solution of the noise-free step.
-        clean, noisy = _pose(problem, k * h, q, dq, None)
+        if measured:  # the state noise changes the posed data: posed step by step
+            clean, noisy = _pose(problem, k * h, q, dq, None)
+            noisy_steps.append(noisy)
+        else:
+            clean = scheme.pose(k * h, q, dq)
         clean_steps.append(clean)
-        noisy_steps.append(noisy)
         qs.append(q)
         dqs.append(dq)
         try:
@@ -352,6 +373,8 @@ def _lockstep(job: Job) -> list[CellOutput]:
         q, dq = q_next, dq_next
         if scenario.cell_timeout > 0 and time.perf_counter() - started > scenario.cell_timeout:
             break  # no solver could finish the steps posed so far in time anyway
+    if not measured:  # rate and value noise: added to all posed steps at once
+        noisy_steps = signal.apply_all(clean_steps)
     count = len(qs)
     columns = {
         "step": np.arange(count), "t": np.arange(count) * h, "q": qs, "dq": dqs, "ddq": ddqs,

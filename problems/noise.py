@@ -69,6 +69,15 @@ def _harmonic(t, duration, scale, size, coefficient, is_sine, k):
 
 
 @_jit
+def _harmonic_at(times, duration, scale, size, coefficient, is_sine, k):
+    """_harmonic at each of the times: (K, size)."""
+    out = np.empty((times.size, size))
+    for row in range(times.size):
+        out[row] = _harmonic(times[row], duration, scale, size, coefficient, is_sine, k)
+    return out
+
+
+@_jit
 def _perturbed(top, bottom, delta, out):
     """out = [top - delta[:n], bottom + delta[n:]]: Z = [-p; b], so DeltaN's first n
     components subtract from p (or dp)."""
@@ -143,13 +152,50 @@ class Noise:
             base = rng.random(size) if self.kind == "random-uniform" else rng.standard_normal(size)
         return self.scale * base
 
-    def apply(self, step: QPStep, t: float | None = None) -> QPStep:
+    def samples(self, times: np.ndarray, size: int) -> np.ndarray:
+        """DeltaN at each of the times (K,) [s]: (K, size), row k equal to
+        ``sample(times[k], size)`` (the harmonic kind in one compiled call)."""
+        times = np.asarray(times, dtype=float).reshape(-1)
+        if self.kind == "harmonic":
+            return _harmonic_at(
+                times, self.duration, self.scale, size,
+                _HARMONIC_COEFFICIENT, _HARMONIC_IS_SINE, _HARMONIC_K,
+            )  # fmt: skip
+        return np.array([self.sample(t, size) for t in times]).reshape(len(times), size)
+
+    def apply_all(self, steps: list[QPStep]) -> list[QPStep]:
+        """``[apply(step) for step in steps]`` (steps of one size), with the noise of all
+        steps sampled and added at once."""
+        if self.kind == "none" or self.channel == "state" or not steps:
+            return list(steps)
+        n, m = steps[0].n, steps[0].m
+        delta = self.samples([step.t for step in steps], n + m)
+        rate = self.channel == "rate"
+        top, bottom = ("dp", "db") if rate else ("p", "b")
+        out = np.empty((len(steps), n + m))
+        # The same arithmetic as _perturbed, for all steps: Z = [-p; b].
+        np.subtract([getattr(step, top) for step in steps], delta[:, :n], out=out[:, :n])
+        np.add([getattr(step, bottom) for step in steps], delta[:, n:], out=out[:, n:])
+        out.setflags(write=False)  # freezes every row's views
+        label = self.label
+        return [
+            step._replaced(label, {top: row[:n], bottom: row[n:]})
+            for step, row in zip(steps, out, strict=True)
+        ]
+
+    def apply(
+        self, step: QPStep, t: float | None = None, delta: np.ndarray | None = None
+    ) -> QPStep:
         """The step with the noise at time t (default ``step.t``) added on the rate or
-        value channel; unchanged for the state channel (see :meth:`perturb_state`)."""
+        value channel; unchanged for the state channel (see :meth:`perturb_state`).
+        ``delta``: that noise, already sampled (a row of :meth:`samples`)."""
         if self.kind == "none" or self.channel == "state":
             return step
         n = step.n
-        delta = self.sample(step.t if t is None else t, n + step.m)
+        if delta is None:
+            delta = self.sample(step.t if t is None else t, n + step.m)
+        elif delta.shape != (n + step.m,):
+            raise ValueError(f"noise {self.kind!r}: delta must have shape ({n + step.m},)")
         rate = self.channel == "rate"
         top, bottom = (step.dp, step.db) if rate else (step.p, step.b)
         out = np.empty(n + step.m)

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from problems import noise, paths, robots, schemes
 from problems.errors import ConfigError
+from tests.problems.test_step import random_step
 
 
 @pytest.fixture
@@ -101,3 +104,24 @@ def test_applying_noise_leaves_the_clean_step_intact(step):
 def test_bad_noise_parameters(kwargs, message):
     with pytest.raises(ConfigError, match=message):
         noise.load(**kwargs)
+
+
+@pytest.mark.parametrize("kind", noise.names())
+@pytest.mark.parametrize("channel", ["rate", "value", "state"])
+def test_noise_for_many_steps_at_once_is_the_noise_of_each(kind, channel, rng):
+    """samples and apply_all (what the runner uses) give bit for bit what sample and
+    apply give step by step."""
+    signal = noise.load(kind, channel=channel, seed=3)
+    times = np.linspace(0.0, 8.0, 7)
+    np.testing.assert_array_equal(
+        signal.samples(times, 11), np.array([signal.sample(t, 11) for t in times])
+    )
+    steps = [dataclasses.replace(random_step(rng), t=float(t)) for t in times]
+    one_by_one, at_once = [signal.apply(s) for s in steps], signal.apply_all(steps)
+    given = [signal.apply(s, delta=d) for s, d in zip(steps, signal.samples(times, 9), strict=True)]
+    for a, b, c in zip(one_by_one, at_once, given, strict=True):
+        assert a.noise == b.noise == c.noise
+        for name in ("p", "b", "dp", "db"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+            np.testing.assert_array_equal(getattr(a, name), getattr(c, name))
+            assert not getattr(b, name).flags.writeable
