@@ -83,5 +83,6 @@ def collect(matrix, executor: str, jobs: int) -> dict[str, Any]:
         "timing": "perf_counter_ns around Solver.solve only; prepare, posing, noise and metrics outside",
         "started": now(),
         "finished": None,
+        "elapsed_s": 0.0,  # wall time of the run's sessions [s], summed over resumes
         "complete": False,
     }

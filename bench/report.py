@@ -540,14 +540,17 @@ def performance_section(directory: Path, meta: dict) -> str:
     """The suite's own costs (from DIR/perf/, written by ``ndqp perf``)."""
     perf = directory / "perf"
     lines = ["## Performance\n"]
-    if meta.get("started") and meta.get("finished"):
+    elapsed = meta.get("elapsed_s")
+    if elapsed is None and meta.get("started") and meta.get("finished"):  # older runs
         import datetime as dt
 
-        took = dt.datetime.fromisoformat(meta["finished"]) - dt.datetime.fromisoformat(
-            meta["started"]
-        )
+        elapsed = (
+            dt.datetime.fromisoformat(meta["finished"]) - dt.datetime.fromisoformat(meta["started"])
+        ).total_seconds()
+    if elapsed is not None:
+        sessions = " (its sessions summed: it was resumed)" if meta.get("resumed") else ""
         lines.append(
-            f"This run took {took.total_seconds() / 60:.1f} min of wall time with {meta.get('jobs')} "
+            f"This run took {elapsed / 60:.1f} min of wall time{sessions} with {meta.get('jobs')} "
             f"{meta.get('executor')} workers (target for the default run: under 3 min).\n"
         )
     if not (perf / "perf.md").is_file():

@@ -109,6 +109,7 @@ def run(
     KeyboardInterrupt
         After keeping every finished cell; the caller says how to resume.
     """
+    session_started = time.perf_counter()
     if executor not in executors.EXECUTORS:
         from problems.errors import ConfigError
 
@@ -142,13 +143,21 @@ def run(
     # The executor is started before anything is written: an unreachable scheduler
     # leaves no run directory behind.
     with executors.executor(executor, jobs, scheduler, connect_timeout) as submit_all:
+        # Collected before --overwrite clears the directory: clearing a run committed in
+        # the repository would make the source tree look modified ("-dirty").
+        meta = (directory.read_meta() if done else None) or run_meta.collect(matrix, executor, jobs)
         if overwrite:
             directory.clear()
-        meta = (directory.read_meta() if done else None) or run_meta.collect(matrix, executor, jobs)
         meta.update(executor=executor, jobs=jobs, complete=False, resumed=bool(done), finished=None)
+        earlier_s = float(meta.get("elapsed_s") or 0.0)  # the sessions before a --resume
         directory.path.mkdir(parents=True, exist_ok=True)
         directory.write_meta(meta)
-        lost_jobs = one_pass(submit_all, pending)
+        try:
+            lost_jobs = one_pass(submit_all, pending)
+        except KeyboardInterrupt:
+            meta.update(elapsed_s=earlier_s + time.perf_counter() - session_started)
+            directory.write_meta(meta)
+            raise
     # A dead worker breaks its whole pool, losing the jobs in flight beside it: each lost
     # job gets one more try in a fresh pool of its own, so that a job that kills its
     # worker again loses only itself.
@@ -156,6 +165,9 @@ def run(
         with executors.executor(executor, 1, scheduler, connect_timeout) as submit_all:
             one_pass(submit_all, [job])
     report.steps, report.summary = directory.consolidate(matrix_hash)
-    meta.update(finished=run_meta.now(), complete=report.complete, lost_cells=sorted(report.lost))
+    meta.update(
+        finished=run_meta.now(), complete=report.complete, lost_cells=sorted(report.lost),
+        elapsed_s=earlier_s + time.perf_counter() - session_started,
+    )  # fmt: skip
     directory.write_meta(meta)
     return report

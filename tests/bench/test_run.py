@@ -120,6 +120,9 @@ def test_interrupted_run_resumes_to_the_same_tables(quick_run, quick_matrix, tmp
     assert_tables_equal(report.summary, summary, schema.SUMMARY_COLUMNS)
     assert_tables_equal(report.steps, steps, schema.STEP_COLUMNS)
     assert not list((partial / store.SHARDS).glob(".*.tmp"))
+    resumed = store.RunDirectory(partial).read_meta()
+    # The wall time sums the sessions: the first (copied) and the resuming one.
+    assert resumed["resumed"] and resumed["elapsed_s"] > meta["elapsed_s"] > 0
 
 
 def _listing(path):
