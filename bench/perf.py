@@ -403,7 +403,7 @@ def scaling_dof(
                 solver.solve(step, 1e-3, solver.prepare(step))
 
             functions[name, solver_name] = call
-    times = interleaved(functions, rounds=7, repeat=50)
+    times = interleaved(functions, rounds=25, repeat=100)  # ~10 s: smooth curves
     return [
         {"robot": name, "n": sizes[name], "what": what, "us_per_step": value * 1e6}
         for (name, what), value in times.items()
