@@ -421,7 +421,13 @@ def slopes(rows: list[dict[str, Any]]) -> dict[str, float]:
     return out
 
 
-def scaling_cores(duration: float = 0.5, rounds: int = 2) -> list[dict[str, Any]]:
+#: Task length [s] of the paper matrix in the core-scaling runs: long enough that the
+#: runs' fixed serial part (worker start-up, consolidation: about 2.5 s here) does not
+#: dominate, short enough for the script's two-minute budget.
+CORES_TASK_S = 0.6
+
+
+def scaling_cores(duration: float = CORES_TASK_S, rounds: int = 2) -> list[dict[str, Any]]:
     """The paper matrix shortened to ``duration`` through the process pool with 1 and 2
     workers, interleaved, ``rounds`` times each (the best wall time of each is kept: the
     machine is shared, the best is the least disturbed run), and once through a Dask
@@ -445,8 +451,8 @@ def scaling_cores(duration: float = 0.5, rounds: int = 2) -> list[dict[str, Any]
                 )
                 walls.setdefault((executor, jobs), []).append(time.perf_counter() - start)
     return [
-        {"executor": executor, "jobs": jobs, "cells": len(paper.cells), "wall_s": min(times),
-         "runs": len(times)}
+        {"executor": executor, "jobs": jobs, "cells": len(paper.cells), "task_s": duration,
+         "wall_s": min(times), "runs": len(times)}
         for (executor, jobs), times in walls.items()
     ]  # fmt: skip
 
@@ -499,7 +505,9 @@ def main(out: str | Path, cores: bool = True) -> list[Figure]:
     core_rows = scaling_cores() if cores else []
     wall = {(r["executor"], r["jobs"]): r["wall_s"] for r in core_rows}
     if core_rows:
-        speedup = "speed-up, process pool 2 workers against 1 (paper, 0.5 s, best of 2)"
+        speedup = (
+            f"speed-up, process pool 2 workers against 1 (paper, {CORES_TASK_S:g} s, best of 2)"
+        )
         figures_list.append(
             Figure(speedup, wall[("process", 1)], wall[("process", 2)], 1.7, higher_is_better=True)
         )

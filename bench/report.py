@@ -577,9 +577,10 @@ def performance_section(directory: Path, meta: dict) -> str:
             [r["executor"], str(int(r["jobs"])), str(int(r["cells"])), fmt(r["wall_s"])]
             for _, r in frame.iterrows()
         ]
+        task = float(frame["task_s"].iloc[0]) if "task_s" in frame else 0.5  # older runs: 0.5
         lines.append(
-            "\nThe paper matrix shortened to 0.5 s per task, by executor (the process pool's "
-            "best of two interleaved runs, Dask once):\n"
+            f"\nThe paper matrix shortened to {task:g} s per task, by executor (the process "
+            "pool's best of two interleaved runs, Dask once):\n"
         )
         lines.append(_markdown_table(["executor", "workers", "cells", "wall [s]"], rows))
     if (perf / "scaling_dof.png").is_file():
