@@ -24,6 +24,10 @@ from solvers.kernels import all_finite
 #: Result statuses.
 STATUSES = ("ok", "failed", "diverged", "timeout")
 
+#: The default of ``Solver.solve``'s ``prepared``: distinct from a prepare() that
+#: returned None, so that such a step is not prepared a second time inside a timer.
+NOT_PREPARED = object()
+
 #: Solver kinds, as listed by ``ndqp list solvers``.
 KINDS = ("neural", "conventional-cold", "conventional-warm")
 
@@ -133,14 +137,18 @@ class Solver(ABC):
         """Convert ``step`` to the backend's input format (outside any timer)."""
         return None
 
-    def solve(self, step: QPStep, h: float, prepared: Any = None) -> Result:
+    def solve(self, step: QPStep, h: float, prepared: Any = NOT_PREPARED) -> Result:
         """Solve ``step``; a neural solver also advances its dynamics by h [s].
 
+        ``prepared``: what :meth:`prepare` returned for this step (a harness prepares
+        outside its timer); when not given, the step is prepared here.
         Never raises for a solver failure: an exception or a None from the backend
         becomes a "failed" Result carrying the reason.
         """
         try:
-            result = self._solve(step, h, self.prepare(step) if prepared is None else prepared)
+            if prepared is NOT_PREPARED:
+                prepared = self.prepare(step)
+            result = self._solve(step, h, prepared)
         except Exception as exc:  # the backend's failure is data, not a crash
             return Result.failure(step, f"{type(exc).__name__}: {exc}")
         if result is None:

@@ -75,6 +75,27 @@ def test_a_raising_backend_becomes_a_failed_result():
     assert np.all(np.isnan(result.x))
 
 
+def test_a_step_prepared_outside_the_timer_is_not_prepared_again():
+    """A prepare() that returns None is not called a second time inside solve (where a
+    harness times it)."""
+
+    class Counting(base.Solver):
+        name = "counting"
+        kind = "conventional-cold"
+        calls = 0
+
+        def prepare(self, step):
+            Counting.calls += 1
+            return None
+
+        def _solve(self, step, h, prepared):
+            return base.Result(np.zeros(step.n), np.zeros(step.m))
+
+    step, solver = synthetic.load("zhang-li").pose(0.0), Counting()
+    assert solver.solve(step, 1e-3, solver.prepare(step)).ok and Counting.calls == 1
+    assert solver.solve(step, 1e-3).ok and Counting.calls == 2  # not given: prepared here
+
+
 def test_checked_catches_wrong_shapes_and_nans():
     step = synthetic.load("zhang-li").pose(0.0)
     assert base.Result(np.zeros(3), np.zeros(1)).checked(step).status == "failed"
