@@ -179,7 +179,7 @@ class Noise:
         out.setflags(write=False)  # freezes every row's views
         label = self.label
         return [
-            step._replaced(label, {top: row[:n], bottom: row[n:]})
+            step.with_noise(label, {top: row[:n], bottom: row[n:]})
             for step, row in zip(steps, out, strict=True)
         ]
 
@@ -202,7 +202,7 @@ class Noise:
         _perturbed(top, bottom, delta, out)
         out.setflags(write=False)  # freezes both views
         changes = {"dp": out[:n], "db": out[n:]} if rate else {"p": out[:n], "b": out[n:]}
-        return step._replaced(self.label, changes)  # right shapes, frozen above
+        return step.with_noise(self.label, changes)  # right shapes, frozen above
 
     @property
     def label(self) -> str:

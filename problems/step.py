@@ -68,14 +68,6 @@ class QPStep:
             value.setflags(write=False)
 
     @classmethod
-    def trusted(cls, t, Q, p, J, b, dQ, dp, dJ, db, finite_difference=(), noise=""):
-        """A step from arrays a scheme built itself with the right shapes: no shape
-        checks (they cost more than posing), the arrays are still frozen."""
-        for value in (Q, p, J, b, dQ, dp, dJ, db):
-            value.flags.writeable = False
-        return cls._unchecked(t, Q, p, J, b, dQ, dp, dJ, db, finite_difference, noise)
-
-    @classmethod
     def from_buffers(cls, t, Q, dQ, rows, rhs, finite_difference=(), noise="", exact=None):
         """A step whose vectors and constraint matrices are views of two buffers a
         compiled scheme filled (see :func:`new_buffers`): rows = [p; dp; J; dJ] (2 + 2m,
@@ -101,19 +93,9 @@ class QPStep:
         )  # fmt: skip
         return step
 
-    def with_changes(self, noise: str, **arrays: np.ndarray) -> QPStep:
-        """A copy with some arrays replaced (same shapes, checked) and a noise label;
-        cheaper than ``dataclasses.replace``, which re-checks every array."""
-        for name, value in arrays.items():
-            old = getattr(self, name)
-            if not isinstance(value, np.ndarray) or value.shape != old.shape:
-                got = getattr(value, "shape", type(value).__name__)
-                raise ValueError(f"QPStep.{name}: expected shape {old.shape}, got {got}")
-            value.setflags(write=False)
-        return self._replaced(noise, arrays)
-
-    def _replaced(self, noise: str, arrays: dict[str, np.ndarray]) -> QPStep:
-        """with_changes without the checks, for arrays of the right shapes, frozen."""
+    def with_noise(self, noise: str, arrays: dict[str, np.ndarray]) -> QPStep:
+        """A copy with some arrays replaced and a noise label (what a Noise makes). No
+        checks: the arrays must have the shapes of those they replace and be frozen."""
         step = object.__new__(type(self))
         step.__dict__.update(self.__dict__, noise=noise, _cache={}, **arrays)
         return step
@@ -157,20 +139,7 @@ class QPStep:
 
     def solve_exact(self) -> tuple[np.ndarray, np.ndarray]:
         """What :meth:`exact` returns, computed anew (not cached): for timing a solve."""
-        try:
-            y = _rank_checked_solve(self.Q, self.p, self.J, self.b, RANK_TOLERANCE)
-        except np.linalg.LinAlgError:
-            raise SingularStepError(
-                f"t={self.t:.6g} s: the KKT matrix is singular (Q is not positive "
-                "definite on the null space of J)"
-            ) from None
-        if not y.size:
-            raise SingularStepError(
-                f"t={self.t:.6g} s: J is rank deficient (singular values "
-                f"{_singular_values(self.J)}); the constraint rows are dependent, e.g. the "
-                "arm is at a singular pose"
-            )
-        return y[: self.n], y[self.n :]
+        return exact_solution(self.t, self.Q, self.p, self.J, self.b)
 
     def singular_values(self) -> np.ndarray:
         """Singular values of J, largest first (from the eigenvalues of J J', m x m)."""
@@ -242,6 +211,31 @@ def _singular_values(j_mat):
             for c in range(j_mat.shape[1]):
                 gram[i, k] += j_mat[i, c] * j_mat[k, c]
     return np.sqrt(np.maximum(np.linalg.eigvalsh(gram)[::-1], 0.0))
+
+
+def exact_solution(t: float, Q, p, J, b) -> tuple[np.ndarray, np.ndarray]:
+    """(x, lam) of the QP (Q, p, J, b) posed at t [s] by a dense KKT solve, the rank check
+    included (one compiled call).
+
+    Raises
+    ------
+    SingularStepError
+        If J has numerically deficient row rank or the KKT matrix is singular.
+    """
+    try:
+        y = _rank_checked_solve(Q, p, J, b, RANK_TOLERANCE)
+    except np.linalg.LinAlgError:
+        raise SingularStepError(
+            f"t={t:.6g} s: the KKT matrix is singular (Q is not positive "
+            "definite on the null space of J)"
+        ) from None
+    if not y.size:
+        raise SingularStepError(
+            f"t={t:.6g} s: J is rank deficient (singular values {_singular_values(J)}); "
+            "the constraint rows are dependent, e.g. the arm is at a singular pose"
+        )
+    n = Q.shape[0]
+    return y[:n], y[n:]
 
 
 def new_buffers(n: int, m: int) -> tuple[np.ndarray, np.ndarray]:

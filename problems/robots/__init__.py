@@ -14,9 +14,9 @@ from problems.registry import Registry
 from problems.robots.chain import load_chain
 from problems.robots.erd import _DESCRIPTIONS, ARMS, load_arm
 from problems.robots.jaco2 import load_jaco2
-from problems.robots.robot import Dynamics, PointKinematics, Robot
+from problems.robots.robot import PointKinematics, Robot
 
-__all__ = ["REGISTRY", "Dynamics", "PointKinematics", "Robot", "describe", "load", "names"]
+__all__ = ["REGISTRY", "PointKinematics", "Robot", "describe", "load", "names"]
 
 REGISTRY: Registry[Robot] = Registry("robot")
 REGISTRY.register("jaco2", partial(load_jaco2, 1), "Kinova JACO2, experiment-1 DH table (starfish)")

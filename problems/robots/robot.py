@@ -30,29 +30,6 @@ class PointKinematics(NamedTuple):
     jacobian_rate: np.ndarray
 
 
-class Dynamics(NamedTuple):
-    """Joint-space dynamics terms at one state, from one RNEA-derivatives pass.
-
-    Attributes
-    ----------
-    mass
-        M(q), (n, n) [kg m^2].
-    mass_rate
-        dM/dt = C + C' along (q, dq), (n, n).
-    bias
-        h(q, dq) = C dq + g, (n,) [N m].
-    bias_dq, bias_ddq
-        Partial derivatives of h with respect to q and dq, (n, n): dh/dt = bias_dq dq +
-        bias_ddq ddq.
-    """
-
-    mass: np.ndarray
-    mass_rate: np.ndarray
-    bias: np.ndarray
-    bias_dq: np.ndarray
-    bias_ddq: np.ndarray
-
-
 _FLOAT = np.dtype(float)
 
 
@@ -158,27 +135,25 @@ class Robot:
         return self.point_kinematics(q, dq).jacobian_rate
 
     def point_kinematics(self, q: np.ndarray, dq: np.ndarray) -> PointKinematics:
-        """F, J and dJ/dt in one Pinocchio pass (what a scheme needs per step)."""
-        model, data = self.model, self.data
-        pin.computeJointJacobiansTimeVariation(model, data, self._q(q), self._q(dq))
-        placement = pin.updateFramePlacement(model, data, self.frame_id)
-        jac = pin.getFrameJacobian(model, data, self.frame_id, _LWA)
-        jac_rate = pin.getFrameJacobianTimeVariation(model, data, self.frame_id, _LWA)
-        return PointKinematics(placement.translation.copy(), jac[:3].copy(), jac_rate[:3].copy())
+        """F, J and dJ/dt in one Pinocchio pass (copies: safe to keep)."""
+        position, jac6, jac6_rate = self._point_kinematics(self._q(q), self._q(dq))
+        return PointKinematics(position.copy(), jac6[:3].copy(), jac6_rate[:3].copy())
+
+    def _point_kinematics(
+        self, q: np.ndarray, dq: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """What a scheme needs per step, for q and dq already checked by :meth:`_q`: F
+        (3,), the frame Jacobian (6, n) and its time derivative (6, n), rows 0-2 linear,
+        world-aligned. Pinocchio's own arrays: the next call on this robot overwrites them."""
+        model, data, frame = self.model, self.data, self.frame_id
+        pin.computeJointJacobiansTimeVariation(model, data, q, dq)
+        return (
+            pin.updateFramePlacement(model, data, frame).translation,
+            pin.getFrameJacobian(model, data, frame, _LWA),
+            pin.getFrameJacobianTimeVariation(model, data, frame, _LWA),
+        )
 
     # -- dynamics ---------------------------------------------------------------------
-
-    def dynamics(self, q: np.ndarray, dq: np.ndarray) -> Dynamics:
-        """M, dM/dt, h and the derivatives of h in one RNEA-derivatives pass (at zero
-        acceleration, where RNEA returns h) and one Coriolis-matrix pass."""
-        model, data = self.model, self.data
-        q, dq = self._q(q), self._q(dq)
-        dtau_dq, dtau_dv, mass = pin.computeRNEADerivatives(model, data, q, dq, self._zero)
-        bias = data.tau.copy()
-        mass = mass.copy()
-        mass[self._lower] = mass.T[self._lower]
-        coriolis = pin.computeCoriolisMatrix(model, data, q, dq)
-        return Dynamics(mass, coriolis + coriolis.T, bias, dtau_dq.copy(), dtau_dv.copy())
 
     def mass(self, q: np.ndarray) -> np.ndarray:
         """Joint-space inertia matrix M(q), symmetric (n, n) [kg m^2]."""

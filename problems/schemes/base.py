@@ -74,9 +74,3 @@ class Scheme(ABC):
     def params(self) -> dict[str, float]:
         """The scheme's parameters, for result tables."""
         return {}
-
-    def _state(self, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        q, dq = self.robot._q(q), self.robot._q(dq)
-        if not np.isfinite(q.sum() + dq.sum()):  # one check: a NaN or inf propagates
-            raise ValueError(f"{self.name}: the joint state is not finite (q={q}, dq={dq})")
-        return q, dq

@@ -22,7 +22,7 @@ import pinocchio as pin
 from problems.paths import Path
 from problems.robots import Robot
 from problems.schemes.base import Scheme, check_gain
-from problems.step import QPStep, new_buffers
+from problems.step import QPStep, exact_solution, new_buffers
 
 #: Time step of the central difference of dJ dq along the motion [s].
 DRIFT_RATE_EPS = 1e-6
@@ -172,13 +172,10 @@ class HybridTorque(Scheme):
         given, otherwise the exact solution of this step's own QP (the acceleration the
         scheme itself commands)."""
         robot = self.robot
-        model, data, frame = robot.model, robot.data, robot.frame_id
+        model, data = robot.model, robot.data
         q, dq = robot._q(q), robot._q(dq)
         path = self.path.table(t)
-        pin.computeJointJacobiansTimeVariation(model, data, q, dq)
-        position = pin.updateFramePlacement(model, data, frame).translation
-        jac = pin.getFrameJacobian(model, data, frame, _LWA)
-        jac_rate = pin.getFrameJacobianTimeVariation(model, data, frame, _LWA)
+        position, jac, jac_rate = robot._point_kinematics(q, dq)
         bias_dq, bias_ddq, mass = pin.computeRNEADerivatives(model, data, q, dq, robot._zero)
         bias = data.tau
         coriolis = pin.computeCoriolisMatrix(model, data, q, dq)
@@ -190,12 +187,8 @@ class HybridTorque(Scheme):
             raise ValueError(f"{self.name}: the joint state is not finite (q={q}, dq={dq})")
         square, exact = out[0], None
         if ddq is None:
-            zeros_n, zeros_m = np.zeros(n), np.zeros(3)
-            plain = QPStep._unchecked(
-                t, square[0], rows[0], rows[2:5], rhs[0], square[0] * 0, zeros_n, rows[2:5] * 0,
-                zeros_m, (), "",
-            )  # fmt: skip
-            exact = plain.solve_exact()  # the step's own exact solution: kept, see below
+            # The step's own exact solution (Q, p, J, b are filled): kept in the step.
+            exact = exact_solution(t, square[0], rows[0], rows[2:5], rhs[0])
             ddq = exact[0]
         else:
             ddq = robot._q(ddq)

@@ -12,15 +12,12 @@ import math
 
 import numba
 import numpy as np
-import pinocchio as pin
 
 from problems.errors import ConfigError
 from problems.paths import Path
 from problems.robots import Robot
 from problems.schemes.base import Scheme, check_gain
 from problems.step import QPStep, new_buffers
-
-_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
 @numba.njit(cache=True, nogil=True)
@@ -99,12 +96,8 @@ class RepetitiveMotion(Scheme):
         self, t: float, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray | None = None
     ) -> QPStep:
         robot = self.robot
-        model, data, frame = robot.model, robot.data, robot.frame_id
         q, dq = robot._q(q), robot._q(dq)
-        pin.computeJointJacobiansTimeVariation(model, data, q, dq)
-        position = pin.updateFramePlacement(model, data, frame).translation
-        jac = pin.getFrameJacobian(model, data, frame, _LWA)
-        jac_rate = pin.getFrameJacobianTimeVariation(model, data, frame, _LWA)
+        position, jac, jac_rate = robot._point_kinematics(q, dq)
         rows, rhs = new_buffers(robot.n, 3)
         if not _terms(
             q, dq, self.q_ref, position, jac, jac_rate, self.path.table(t),
