@@ -11,14 +11,10 @@ For step k with data (Q, p, J, b) and a solution (x, lam):
 
 from __future__ import annotations
 
-from operator import attrgetter
-
 import numpy as np
 
 from problems.errors import SingularStepError
-from problems.step import RANK_TOLERANCE, QPStep
-
-_PARTS = attrgetter("Q", "p", "J", "b")
+from problems.step import RANK_TOLERANCE, QPStep, kkt_solve_stacked, stacked_parts
 
 
 def singular_values(jacobians: np.ndarray) -> np.ndarray:
@@ -29,17 +25,13 @@ def singular_values(jacobians: np.ndarray) -> np.ndarray:
 
 def exact_solutions(steps, Q, p, J, b, singular: np.ndarray) -> np.ndarray:
     """x* of every step (K, n) by batched KKT solves; NaN rows at rank-deficient steps."""
-    n, m = Q.shape[1], J.shape[1]
+    n = Q.shape[1]
     regular = singular[:, -1] > RANK_TOLERANCE * np.maximum(singular[:, 0], 1.0)
     out = np.full((len(steps), n), np.nan)
     if not regular.any():
         return out
-    a = np.zeros((int(regular.sum()), n + m, n + m))
-    a[:, :n, :n], a[:, n:, :n] = Q[regular], J[regular]
-    a[:, :n, n:] = J[regular].transpose(0, 2, 1)
-    z = np.concatenate([-p[regular], b[regular]], axis=1)
     try:
-        out[regular] = np.linalg.solve(a, z[..., None])[:, :n, 0]
+        out[regular] = kkt_solve_stacked(Q[regular], p[regular], J[regular], b[regular])[:, :n]
     except np.linalg.LinAlgError:  # one singular KKT matrix fails the batch: one at a time
         for k in np.flatnonzero(regular):
             try:
@@ -59,7 +51,7 @@ def accuracy(
     """Per-step metrics (each (K,)) of solutions x (K, n), lam (K, m) on the noise-free
     ``steps``; NaN where ``ok`` is False (cond_j is always given). ``x_star`` (K, n):
     exact solutions already known (else computed here)."""
-    Q, p, J, b = (np.array(parts) for parts in zip(*map(_PARTS, steps), strict=True))
+    Q, p, J, b = stacked_parts(steps)
     singular = singular_values(J)
     with np.errstate(divide="ignore", invalid="ignore"):
         cond = np.where(singular[:, -1] > 0, singular[:, 0] / singular[:, -1], np.inf)

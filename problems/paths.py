@@ -35,19 +35,12 @@ _jit = numba.njit(cache=True, nogil=True)
 
 
 @_jit
-def _planar(
-    x: tuple[float, ...], y: tuple[float, ...]
-) -> tuple[tuple[float, ...], tuple[float, ...]]:
-    return x, y
-
-
-@_jit
 def starfish(phi: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """x = cos phi + cos(4 phi)/4 - 5/4, y = sin phi - sin(4 phi)/4 (unit size)."""
     c1, s1, c4, s4 = math.cos(phi), math.sin(phi), math.cos(4 * phi), math.sin(4 * phi)
     x = (c1 + c4 / 4 - 1.25, -s1 - s4, -c1 - 4 * c4, s1 + 16 * s4)
     y = (s1 - s4 / 4, c1 - c4, -s1 + 4 * s4, -c1 + 16 * c4)
-    return _planar(x, y)
+    return x, y
 
 
 @_jit
@@ -79,21 +72,21 @@ def butterfly(phi: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
         -c1 * f[0] - 2 * s1 * f[1] + c1 * f[2],
         s1 * f[0] - 3 * c1 * f[1] - 3 * s1 * f[2] + c1 * f[3],
     )
-    return _planar(x, y)
+    return x, y
 
 
 @_jit
 def circle(phi: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """x = cos phi - 1, y = sin phi: a circle of unit radius through the origin."""
     c, s = math.cos(phi), math.sin(phi)
-    return _planar((c - 1, -s, -c, s), (s, c, -s, -c))
+    return (c - 1, -s, -c, s), (s, c, -s, -c)
 
 
 @_jit
 def lissajous(phi: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """x = sin(3 phi), y = sin(2 phi): a closed 3:2 Lissajous figure (unit size)."""
     s3, c3, s2, c2 = math.sin(3 * phi), math.cos(3 * phi), math.sin(2 * phi), math.cos(2 * phi)
-    return _planar((s3, 3 * c3, -9 * s3, -27 * c3), (s2, 2 * c2, -4 * s2, -8 * c2))
+    return (s3, 3 * c3, -9 * s3, -27 * c3), (s2, 2 * c2, -4 * s2, -8 * c2)
 
 
 @_jit

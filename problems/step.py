@@ -9,6 +9,7 @@ dA = [[dQ, dJ'], [dJ, 0]], dZ = [-dp; db] (REFERENCE.md section 1).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from operator import attrgetter
 
 import numba
 import numpy as np
@@ -236,6 +237,25 @@ def exact_solution(t: float, Q, p, J, b) -> tuple[np.ndarray, np.ndarray]:
         )
     n = Q.shape[0]
     return y[:n], y[n:]
+
+
+_PARTS = attrgetter("Q", "p", "J", "b")
+
+
+def stacked_parts(steps) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Q (K, n, n), p (K, n), J (K, m, n), b (K, m) of K steps of one size."""
+    return tuple(np.array(parts) for parts in zip(*map(_PARTS, steps), strict=True))
+
+
+def kkt_solve_stacked(Q, p, J, b) -> np.ndarray:
+    """Y = [x; lam] (K, n+m) of K KKT systems from stacked parts, in one batched LAPACK
+    call (no rank check; np.linalg.LinAlgError if any KKT matrix is singular)."""
+    n, m = Q.shape[1], J.shape[1]
+    a = np.zeros((len(Q), n + m, n + m))
+    a[:, :n, :n], a[:, n:, :n] = Q, J
+    a[:, :n, n:] = J.transpose(0, 2, 1)
+    z = np.concatenate([-p, b], axis=1)
+    return np.linalg.solve(a, z[..., None])[..., 0]
 
 
 def new_buffers(n: int, m: int) -> tuple[np.ndarray, np.ndarray]:

@@ -2,15 +2,12 @@
 
 from __future__ import annotations
 
-from operator import attrgetter
 from typing import Any
 
 import numpy as np
 
-from problems.step import QPStep
+from problems.step import QPStep, kkt_solve_stacked, stacked_parts
 from solvers.base import Result, Solver, package_version
-
-_KKT_PARTS = attrgetter("Q", "J", "p", "b")
 
 
 class ExactKKT(Solver):
@@ -32,12 +29,6 @@ class ExactKKT(Solver):
     def solve_batch(self, steps: list[QPStep]) -> tuple[np.ndarray, np.ndarray]:
         """Solve many steps of one size at once (one batched LAPACK call), for lockstep
         cells whose states do not depend on this solver: (x (N, n), lam (N, m))."""
+        y = kkt_solve_stacked(*stacked_parts(steps))
         n = steps[0].n
-        q_mats, jacobians, p_vecs, b_vecs = zip(*map(_KKT_PARTS, steps), strict=True)
-        jac = np.array(jacobians)
-        a = np.zeros((len(steps), n + jac.shape[1], n + jac.shape[1]))
-        a[:, :n, :n] = np.array(q_mats)
-        a[:, n:, :n], a[:, :n, n:] = jac, jac.transpose(0, 2, 1)
-        z = np.concatenate([-np.array(p_vecs), np.array(b_vecs)], axis=1)
-        y = np.linalg.solve(a, z[..., None])[..., 0]
         return y[:, :n], y[:, n:]
