@@ -243,6 +243,11 @@ def _cell_timed_out(scenario: Scenario, start: float) -> bool:
     return scenario.cell_timeout > 0 and time.perf_counter() - start > scenario.cell_timeout
 
 
+def _cell_timeout(step: QPStep, scenario: Scenario) -> Result:
+    message = f"the cell ran past cell_timeout = {scenario.cell_timeout:g} s"
+    return Result.failure(step, message, status="timeout")
+
+
 def _pose(
     problem: _Problem, t: float, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray | None,
     delta: np.ndarray | None = None,
@@ -251,9 +256,8 @@ def _pose(
     rate or value noise at t, when already sampled."""
     scheme, signal = problem.scheme, problem.noise
     clean = scheme.pose(t, q, dq, ddq)
-    if signal.channel == "state" and signal.kind != "none":
-        measured = scheme.pose(t, signal.perturb_state(q, t), dq, ddq)
-        return clean, measured
+    if signal.perturbs_state:
+        return clean, scheme.pose(t, signal.perturb_state(q, t), dq, ddq)
     return clean, signal.apply(clean, delta=delta)
 
 
@@ -261,7 +265,7 @@ def _noise_samples(problem: _Problem, scenario: Scenario) -> np.ndarray | None:
     """The rate or value noise at every step time, sampled at once (None for none and
     for state noise)."""
     signal = problem.noise
-    if signal.kind == "none" or signal.channel == "state":
+    if not signal.perturbs_data:
         return None
     size = problem.scheme.n + problem.scheme.m
     return signal.samples(np.arange(scenario.steps) * scenario.period, size)
@@ -310,8 +314,7 @@ def _closed_loop(job: Job) -> list[CellOutput]:
             if k == 0:
                 solver.reset(noisy, y0=spec.y0)
             if _cell_timed_out(scenario, recorder.wall_start):
-                message = f"the cell ran past cell_timeout = {scenario.cell_timeout:g} s"
-                result, elapsed = Result.failure(noisy, message, status="timeout"), np.nan
+                result, elapsed = _cell_timeout(noisy, scenario), np.nan
             else:
                 result, elapsed = _timed_solve(solver, noisy, h, scenario.step_timeout)
             recorder.add(result, elapsed)
@@ -349,7 +352,7 @@ def _lockstep(job: Job) -> list[CellOutput]:
     started = time.perf_counter()
     q, dq = problem.q0.copy(), np.zeros(robot.n)
     signal = problem.noise
-    measured = signal.channel == "state" and signal.kind != "none"
+    measured = signal.perturbs_state
     clean_steps, noisy_steps, x_star, qs, dqs, ddqs = [], [], [], [], [], []
     for k in range(scenario.steps):
         # The reference rollout is driven by the exact solution of the noise-free step.
@@ -371,7 +374,7 @@ def _lockstep(job: Job) -> list[CellOutput]:
         q_next, dq_next = scheme.advance(q, dq, x, h)
         ddqs.append((dq_next - dq) / h)
         q, dq = q_next, dq_next
-        if scenario.cell_timeout > 0 and time.perf_counter() - started > scenario.cell_timeout:
+        if _cell_timed_out(scenario, started):
             break  # no solver could finish the steps posed so far in time anyway
     if not measured:  # rate and value noise: added to all posed steps at once
         noisy_steps = signal.apply_all(clean_steps)
@@ -389,8 +392,7 @@ def _lockstep(job: Job) -> list[CellOutput]:
             for noisy in noisy_steps:
                 held.poll()
                 if _cell_timed_out(scenario, recorder.wall_start):
-                    message = f"the cell ran past cell_timeout = {scenario.cell_timeout:g} s"
-                    recorder.add(Result.failure(noisy, message, status="timeout"), np.nan)
+                    recorder.add(_cell_timeout(noisy, scenario), np.nan)
                     break  # the cell ends at its first step past the limit
                 recorder.add(*_timed_solve(solver, noisy, h, scenario.step_timeout))
         outputs.append(recorder.output(clean_steps, columns, np.array(x_star)))

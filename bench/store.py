@@ -83,8 +83,12 @@ def _table(frame: pd.DataFrame, matrix_hash: str, cell: str = "") -> pa.Table:
 
 def parquet_bytes(frame: pd.DataFrame, matrix_hash: str, cell: str = "") -> bytes:
     """``frame`` as Parquet (zstd), tagged with the matrix hash (and the cell)."""
+    return _encoded(_table(frame, matrix_hash, cell))
+
+
+def _encoded(table: pa.Table) -> bytes:
     sink = pa.BufferOutputStream()
-    pq.write_table(_table(frame, matrix_hash, cell), sink, compression="zstd")
+    pq.write_table(table, sink, compression="zstd")
     return sink.getvalue().to_pybytes()
 
 
@@ -286,12 +290,6 @@ class RunDirectory:
             done.add(str(frame["cell"].iloc[0]))
         return done
 
-    def write_cell(
-        self, cell_id: str, steps: pd.DataFrame, summary: dict[str, Any], matrix_hash: str
-    ) -> None:
-        """Write a cell's shards: steps first, summary last (the summary marks it done)."""
-        self.write_encoded(encode_cell(cell_id, steps, summary, matrix_hash))
-
     def write_encoded(self, cell: EncodedCell) -> None:
         """Write a cell's encoded shards: steps first, summary last (it marks it done)."""
         stem = shard_name(cell.cell_id)
@@ -311,9 +309,7 @@ class RunDirectory:
                 write_parquet(self.path / name, frame, matrix_hash)
             else:
                 frame = _frame(table, columns, str(self.shards / pattern))
-                sink = pa.BufferOutputStream()
-                pq.write_table(table, sink, compression="zstd")
-                atomic_write_bytes(self.path / name, sink.getvalue().to_pybytes())
+                atomic_write_bytes(self.path / name, _encoded(table))
             tables.append(frame)
         step_table, summary = tables
         atomic_write_bytes(self.path / SUMMARY_CSV, summary.to_csv(index=False).encode())

@@ -128,6 +128,16 @@ class Noise:
     seed: int = 0
     vector: tuple[float, ...] | None = None
 
+    @property
+    def perturbs_data(self) -> bool:
+        """Whether the noise is added to posed steps (rate or value channel, not none)."""
+        return self.kind != "none" and self.channel != "state"
+
+    @property
+    def perturbs_state(self) -> bool:
+        """Whether the noise is added to the measured joint angles (state channel)."""
+        return self.kind != "none" and self.channel == "state"
+
     def sample(self, t: float, size: int) -> np.ndarray:
         """DeltaN(t), a vector of ``size`` components."""
         t = float(t)
@@ -166,7 +176,7 @@ class Noise:
     def apply_all(self, steps: list[QPStep]) -> list[QPStep]:
         """``[apply(step) for step in steps]`` (steps of one size), with the noise of all
         steps sampled and added at once."""
-        if self.kind == "none" or self.channel == "state" or not steps:
+        if not (self.perturbs_data and steps):
             return list(steps)
         n, m = steps[0].n, steps[0].m
         delta = self.samples([step.t for step in steps], n + m)
@@ -189,7 +199,7 @@ class Noise:
         """The step with the noise at time t (default ``step.t``) added on the rate or
         value channel; unchanged for the state channel (see :meth:`perturb_state`).
         ``delta``: that noise, already sampled (a row of :meth:`samples`)."""
-        if self.kind == "none" or self.channel == "state":
+        if not self.perturbs_data:
             return step
         n = step.n
         if delta is None:
@@ -211,7 +221,7 @@ class Noise:
 
     def perturb_state(self, q: np.ndarray, t: float) -> np.ndarray:
         """Measured joint angles: q + DeltaN(t)[:n] on the state channel, else q."""
-        if self.kind == "none" or self.channel != "state":
+        if not self.perturbs_state:
             return q
         return q + self.sample(t, q.shape[0])
 
