@@ -21,6 +21,8 @@ from __future__ import annotations
 import csv
 import dataclasses
 import gc
+import io
+import itertools
 import resource
 import statistics
 import time
@@ -128,16 +130,27 @@ def pose_figures() -> list[Figure]:
     return out
 
 
-def _fresh_steps(count: int = 400) -> list:
-    """Posed steps along an exact rollout (noise-free), KKT not yet assembled."""
-    robot, scheme = _problem("repetitive-motion")
+def _rollout(scheme, count: int, t0: float = 0.0) -> tuple[list, np.ndarray, np.ndarray]:
+    """``count`` steps posed along an exact rollout from the robot's start (noise-free,
+    KKT not yet assembled), and the state (q, dq) the rollout ends in."""
+    robot = scheme.robot
     q, dq = robot.q0.copy(), np.zeros(robot.n)
     steps = []
     for k in range(count):
-        step = scheme.pose(1.0 + k * 1e-3, q, dq)
+        step = scheme.pose(t0 + k * 1e-3, q, dq)
         steps.append(step)
         q, dq = scheme.advance(q, dq, step.exact()[0], 1e-3)
-    return steps
+    return steps, q, dq
+
+
+def _fresh_steps(count: int = 400) -> list:
+    """Steps of the first experiment's rollout from t = 1 s (see :func:`_rollout`)."""
+    return _rollout(_problem("repetitive-motion")[1], count, t0=1.0)[0]
+
+
+def _cycling(steps: list):
+    """A function that returns the next of ``steps`` at each call, round and round."""
+    return itertools.cycle(steps).__next__
 
 
 def neural_figures() -> list[Figure]:
@@ -151,13 +164,13 @@ def neural_figures() -> list[Figure]:
         a, z = noisy[0].kkt()
         pool = {"i": 0}
 
-        def neural():
+        def neural(solver=solver, pool=pool):
             # A fresh copy: the harness hands every solver a new step, KKT not yet assembled.
             step = dataclasses.replace(noisy[pool["i"] % len(noisy)])
             pool["i"] += 1
             solver.solve(step, 1e-3)
 
-        def copy_only():
+        def copy_only(pool=pool):  # the copy neural() makes, of the step it is at
             dataclasses.replace(noisy[pool["i"] % len(noisy)])
 
         times = interleaved(
@@ -184,11 +197,10 @@ def _native_osqp(steps):
     b = np.array(steps[0].b)
     solver.setup(cost.matrix(steps[0].Q), np.array(steps[0].p), constraint.matrix(steps[0].J), b, b.copy(),
                  verbose=False, warm_starting=True, adaptive_rho_interval=25)  # fmt: skip
-    state = {"i": 0}
+    next_step = _cycling(steps)
 
     def plain():
-        step = steps[state["i"] % len(steps)]
-        state["i"] += 1
+        step = next_step()
         b = np.array(step.b)
         solver.update(q=np.array(step.p), l=b, u=b.copy(), Px=step.Q[cost.rows, cost.cols],
                       Ax=step.J[constraint.rows, constraint.cols])  # fmt: skip
@@ -214,11 +226,10 @@ def _native_proxqp(steps):
         None,
         None,
     )
-    state = {"i": 0}
+    next_step = _cycling(steps)
 
     def plain():
-        step = steps[state["i"] % len(steps)]
-        state["i"] += 1
+        step = next_step()
         qp.update(step.Q, step.p, step.J, step.b, None, None, None)
         qp.solve()
         return qp.results.x.copy(), qp.results.y.copy()
@@ -239,11 +250,10 @@ def _native_clarabel(steps):
     s0 = steps[0]
     solver = clarabel.DefaultSolver(cost.matrix(s0.Q), np.array(s0.p), constraint.matrix(s0.J), np.array(s0.b),
                                     [clarabel.ZeroConeT(3)], config)  # fmt: skip
-    state = {"i": 0}
+    next_step = _cycling(steps)
 
     def plain():
-        step = steps[state["i"] % len(steps)]
-        state["i"] += 1
+        step = next_step()
         solver.update(P=step.Q[cost.rows, cost.cols], q=np.array(step.p), A=step.J[constraint.rows, constraint.cols],
                       b=np.array(step.b))  # fmt: skip
         solution = solver.solve()
@@ -262,11 +272,11 @@ def adapter_figures() -> list[Figure]:
     ):
         adapter = solvers.load(name)
         adapter.reset(steps[0])
-        state = {"i": 0}
 
-        def wrapped():
-            step = steps[state["i"] % len(steps)]
-            state["i"] += 1
+        cycle = _cycling(steps)
+
+        def wrapped(adapter=adapter, next_step=cycle):
+            step = next_step()
             adapter.solve(step, 1e-3, adapter.prepare(step))
 
         times = interleaved({"adapter": wrapped, "native": native(steps)}, repeat=100)
@@ -375,12 +385,7 @@ def scaling_dof(
         sizes[name] = robot.n
         path = paths.load("circle", origin=robot.position(robot.q0))
         scheme = schemes.load("repetitive-motion", robot, path)
-        q, dq = robot.q0.copy(), np.zeros(robot.n)
-        steps = []
-        for k in range(100):
-            step = scheme.pose(k * 1e-3, q, dq)
-            steps.append(step)
-            q, dq = scheme.advance(q, dq, step.exact()[0], 1e-3)
+        steps, q, dq = _rollout(scheme, 100)
         functions[name, "pose"] = lambda scheme=scheme, q=q, dq=dq: scheme.pose(0.5, q, dq)
         for solver_name in (
             "ie-rnn",
@@ -395,11 +400,11 @@ def scaling_dof(
                 continue
             solver = solvers.load(solver_name)
             solver.reset(steps[0])
-            state = {"i": 0}
 
-            def call(solver=solver, state=state, steps=steps):
-                step = steps[state["i"] % len(steps)]
-                state["i"] += 1
+            cycle = _cycling(steps)
+
+            def call(solver=solver, next_step=cycle):
+                step = next_step()
                 solver.solve(step, 1e-3, solver.prepare(step))
 
             functions[name, solver_name] = call
@@ -469,8 +474,11 @@ def peak_memory_mb() -> float:
 def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
     if not rows:
         return
-    lines = [",".join(rows[0])] + [",".join(str(r[k]) for k in rows[0]) for r in rows]
-    atomic_write_bytes(path, ("\n".join(lines) + "\n").encode())
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=list(rows[0]), lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    atomic_write_bytes(path, buffer.getvalue().encode())
 
 
 def _figure_dof(rows, fitted, path: Path) -> None:
@@ -529,10 +537,7 @@ def main(out: str | Path, cores: bool = True) -> list[Figure]:
     table = [{"figure": f.figure, "value": f"{f.value:.6g}", "baseline": f"{f.baseline:.6g}",
               "ratio": f"{f.ratio:.4g}", "target": "" if f.target is None else f"{f.target:g}", "met": f.met}
              for f in figures_list]  # fmt: skip
-    with (directory / "perf.csv").open("w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=list(table[0]))
-        writer.writeheader()
-        writer.writerows(table)
+    _write_csv(directory / "perf.csv", table)
     _write_csv(directory / "scaling_steps.csv", steps)
     _write_csv(directory / "scaling_dof.csv", dof)
     _write_csv(directory / "scaling_cores.csv", core_rows)
