@@ -133,6 +133,11 @@ class ZRNN(Solver):
         """nu1 at time t [1/s]."""
         return self.nu1
 
+    @property
+    def _constant_gain(self) -> bool:
+        """Whether nu1 does not depend on t (a subclass overriding gain varies it)."""
+        return type(self).gain is ZRNN.gain
+
     def reset(self, step0: QPStep, y0: Any = None) -> None:
         """Start a task: Y(0) = 0 (the authors' choice), the exact solution of step0
         (``y0="exact"``) or a given vector; the integral of E starts at 0."""
@@ -159,7 +164,7 @@ class ZRNN(Solver):
         integral = getattr(self, "integral", None)
         values = {
             "nu1": self.nu1, "gain_q": getattr(self, "q", 0.0),
-            "varying_gain": float(type(self).gain is not ZRNN.gain),
+            "varying_gain": float(not self._constant_gain),
             "nu2": getattr(self, "nu2", 0.0),
             "integral": {None: kernels.NO_INTEGRAL, "running": kernels.RUNNING,
                          "e-times-t": kernels.E_TIMES_T}[integral],
@@ -182,7 +187,7 @@ class ZRNN(Solver):
             return Result.failure(step, f"{self.name}: reset() was not called before solve()")
         if not self._halted and h != self._stable_period:
             self._halted = self._stability_violation(step.t, h)
-            if not self._halted and type(self).gain is ZRNN.gain:
+            if not self._halted and self._constant_gain:
                 self._stable_period = h  # a constant gain: stable at every t for this h
         if self._halted:
             return Result.failure(step, self._halted, status="diverged")
