@@ -81,6 +81,15 @@ def list_command(what: str | None) -> None:
                 click.echo(f"  {name:<{width}}  {registry.describe(name)}")
 
 
+@cli.command("schema")
+def schema_command() -> None:
+    """Print the JSON Schema of a matrix file (for editor completion; the shipped copy is
+    bench/matrices/matrix.schema.json, used with `#:schema ./matrix.schema.json`)."""
+    from bench.matrix_schema import json_schema
+
+    click.echo(json_schema(), nl=False)
+
+
 def _split(value: str | None) -> list[str] | None:
     return [item.strip() for item in value.split(",") if item.strip()] if value else None
 

@@ -1,18 +1,38 @@
-"""The progress line of a run: cells done, steps per second, time left.
+"""The progress line of a run: cells done, steps per second, time left, drawn by tqdm.
 
-The time left is weighted by each cell's expected cost (:func:`bench.estimate.job_cost`,
-the committed runs' wall time per step of its solver), not by its steps alone: a step of
-``exact`` costs about 5 us and one of ``qpsolvers:osqp`` about 500 us.
+The bar counts each cell's expected cost (:func:`bench.estimate.job_cost`, the
+committed runs' wall time per step of its solver), not its steps alone: a step of
+``exact`` costs about 5 us and one of ``qpsolvers:osqp`` about 500 us, so tqdm's time
+left (its unsmoothed rate: expected cost done per second of the whole run) is weighted
+by what is still to run. On a terminal it is tqdm's live bar; in a log (no terminal),
+the same line formatted by tqdm, one line every few seconds and one at the end.
 """
 
 from __future__ import annotations
 
+import shutil
 import time
 from typing import TextIO
 
+from tqdm import tqdm
+
+#: The line: bar, cells and step rate (the postfix), time left by the expected cost.
+_FORMAT = "[{bar:24}]{postfix}, {remaining} left"
+_LOG_EVERY_S = 5.0
+
 
 class Progress:
-    """One status line: cells done, steps per second, time left."""
+    """One status line: cells done, steps per second, time left.
+
+    Parameters
+    ----------
+    total_cells, total_steps
+        What the run has to do.
+    stream
+        Where the line goes; None for no line.
+    total_cost
+        The run's expected cost [s of work]; default: the steps (every step equal).
+    """
 
     def __init__(
         self,
@@ -29,37 +49,48 @@ class Progress:
         self.start = time.perf_counter()
         self.tty = bool(stream and stream.isatty())
         self._last_line = 0.0
+        self._bar = None
+        if self.tty:
+            # smoothing 0: the rate averaged over the whole run, as the cost weights mean
+            # a terminal that reports no width (a pty under `script`) would get no line
+            size = shutil.get_terminal_size((0, 0))
+            self._bar = tqdm(total=self.total_cost, file=stream, bar_format=_FORMAT,
+                             ascii=" #", smoothing=0, mininterval=0.2, leave=True,
+                             ncols=size.columns or 100, nrows=size.lines or 24,
+                             postfix=self._postfix(0.0))  # fmt: skip
+
+    def _postfix(self, elapsed: float) -> str:
+        rate = self.steps / max(elapsed, 1e-9)
+        return f"{self.cells}/{self.total_cells} cells, {rate:,.0f} steps/s"
 
     def update(self, cells: int, steps: int, cost: float | None = None) -> None:
         """``cells`` and ``steps`` more done, at an expected ``cost`` (default: the steps)."""
         self.cells += cells
         self.steps += steps
-        self.cost += float(steps) if cost is None else float(cost)
+        added = float(steps) if cost is None else float(cost)
+        self.cost += added
         if self.stream is None:
             return
         now = time.perf_counter()
         finished = self.cells == self.total_cells
-        if not self.tty and not finished and now - self._last_line < 5.0:
+        if self._bar is not None:
+            self._bar.set_postfix_str(self._postfix(now - self.start), refresh=False)
+            self._bar.update(added)
+            if finished:
+                self._bar.close()
+            return
+        if not finished and now - self._last_line < _LOG_EVERY_S:
             return  # in a log, one line every few seconds is enough
         self._last_line = now
         elapsed = max(now - self.start, 1e-9)
-        rate = self.steps / elapsed
-        done = self.cost / elapsed  # expected cost done per second of wall time
-        left = (self.total_cost - self.cost) / done if done > 0 else float("nan")
-        width = 24
-        filled = int(width * self.cells / max(self.total_cells, 1))
-        line = (
-            f"[{'#' * filled}{'.' * (width - filled)}] {self.cells}/{self.total_cells} cells, "
-            f"{rate:,.0f} steps/s, {_clock(left)} left"
+        line = tqdm.format_meter(
+            n=min(self.cost, self.total_cost),
+            total=self.total_cost,
+            elapsed=elapsed,
+            ncols=None,
+            bar_format=_FORMAT,
+            ascii=" #",
+            postfix=self._postfix(elapsed),
         )
-        self.stream.write(("\r" + line) if self.tty else line + "\n")
-        if self.tty and finished:
-            self.stream.write("\n")
+        self.stream.write(line + "\n")
         self.stream.flush()
-
-
-def _clock(seconds: float) -> str:
-    if seconds != seconds:  # NaN
-        return "?"
-    minutes, secs = divmod(round(seconds), 60)
-    return f"{minutes}:{secs:02d}"

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 import solvers
-from bench import matrix, report, run_matrix, store
+from bench import matrix, report, run_matrix, store, validation
 from bench.markdown import number
 from bench.report import sections
 from problems.errors import ConfigError
@@ -192,3 +192,22 @@ def test_the_limits_section_and_its_figures(tmp_path):
     # the per-scenario table: the limits in words, the statuses of the scenario's cells
     (row,) = [line for line in limits.splitlines() if line.startswith("| rm ")]
     assert "position x0.62" in row and f"infeasible {len(conventional)}" in row
+
+
+def test_one_noise_on_every_channel_is_reported_and_validated(tmp_path):
+    """The paper's Repetitive Motion / starfish / harmonic cell beside the same noise on
+    the value and state channels (the issue's case: the validation section crashed on
+    the ambiguous lookup): report and validation both succeed, one row per channel."""
+    document = _named(["rm", "ht"])
+    document["scenarios"] = document["scenarios"][:1]
+    document["scenarios"][0]["noises"] = [
+        {"kind": "harmonic", "scale": 1.5, "channel": channel}
+        for channel in ("rate", "value", "state")
+    ] + [{"kind": "none"}]
+    out = tmp_path / "run"
+    run = run_matrix.run(matrix.parse(document), out, executor="serial", progress=None)
+    harmonic = run.summary[run.summary["noise"] == "harmonic"]
+    assert set(harmonic["channel"]) == {"rate", "value", "state"}
+    validation.compute(out)
+    text = (out / report.write_report(out).name).read_text()
+    assert "## Validation" in text and len(_result_rows(text)) == len(run.summary) == 24
