@@ -109,7 +109,6 @@ def paper_panels(
         ax.plot(desired[:, 0], desired[:, 1], "k--", lw=1.2, label="desired path")
         ax.plot(actual[:, 0], actual[:, 1], color="tab:red", lw=1.0, label="actual trajectory")
         ax.set(xlabel="x [m]", ylabel="y [m]", aspect="equal")
-        ax.legend(loc="best")
         for col, (name, unit, label) in enumerate(
             (("dq", "rad/s", "joint velocity"), ("ddq", "rad/s$^2$", "joint acceleration")), start=1
         ):
@@ -118,21 +117,25 @@ def paper_panels(
             for j in range(values.shape[1]):
                 ax.plot(t, values[:, j], lw=0.9, label=f"joint {j + 1}")
             ax.set(xlabel="t [s]", ylabel=f"{label} [{unit}]")
-            ax.legend(loc="best", ncol=2, framealpha=0.6)
         ax = axes[row, 3]
         for k, axis in enumerate("xyz"):
-            ax.plot(t, error[:, k], lw=1.0, label=f"$\\epsilon_{axis}$")
-        ax.set(xlabel="t [s]", ylabel="position error [m]")
-        ax.legend(loc="best")
+            ax.plot(t, 1e3 * error[:, k], lw=1.0, label=f"$\\epsilon_{axis}$")
+        ax.set(xlabel="t [s]", ylabel="position error [mm]")
         ax = axes[row, 4]
-        ax.plot(t, data["pos_err"], color="tab:purple", lw=1.0)
-        ax.set(xlabel="t [s]", ylabel="error norm [m]")
+        ax.plot(t, 1e3 * data["pos_err"], color="tab:purple", lw=1.0)
+        ax.set(xlabel="t [s]", ylabel="error norm [mm]")
         for col in range(5):
             axes[row, col].set_title(f"({next(letters)}) {title}")
     fig.suptitle(
         f"{SCHEME_TITLES.get(scheme, scheme)} scheme, closed loop, {_noise_label(steps, cells)}"
     )
-    fig.tight_layout()
+    # The path's, the joints' and the error axes' legends once, below the panels (off the data).
+    handles, names = [], []
+    for col in (0, 1, 3):  # the path, the joints, the error axes
+        more, more_names = axes[0, col].get_legend_handles_labels()
+        handles, names = handles + more, names + more_names
+    fig.legend(handles, names, loc="lower center", ncol=len(names), bbox_to_anchor=(0.5, 0.0))
+    fig.tight_layout(rect=(0, 0.06 / len(cells), 1, 1))
     return save(fig, out)
 
 
@@ -321,27 +324,35 @@ def error_norms(steps: pd.DataFrame, scheme: str, palette: dict, out: Path) -> P
             # Conventional solvers often coincide to rounding: a style and sparse markers
             # of their own keep each one visible under the others.
             style = _LINE_STYLES[k % len(_LINE_STYLES)]
-            ax.plot(line["t"], line["pos_err"], lw=1.0, color=palette[label], label=label, ls=style[0],
+            ax.plot(line["t"], 1e3 * line["pos_err"], lw=1.0, color=palette[label], label=label, ls=style[0],
                     marker=style[1], markevery=((k % 7) / 49, 1 / 7), markersize=4)  # fmt: skip
         ax.set_yscale("log")
-        later = subset.loc[subset["t"] > 0, "pos_err"]
+        later = 1e3 * subset.loc[subset["t"] > 0, "pos_err"]
         if later.gt(0).any():  # the error is 0 at t = 0; scale the axis to the rest
             ax.set_ylim(bottom=later[later > 0].min() / 2)
+        plain_log_ticks(ax.yaxis)
         title = "no noise" if kind == "none" else f"{kind} x{scale:g} ({channel})"
         title = f"{scenario}: {title}" if several else title
-        ax.set(title=title, xlabel="t [s]", ylabel="||F(q) - R(t)|| [m]")
-    for ax in list(axes.flat)[len(noises) :]:
+        ax.set(title=title, xlabel="t [s]", ylabel="||F(q) - R(t)|| [mm]")
+    spare = list(axes.flat)[len(noises) :]
+    for ax in spare:
         ax.set_visible(False)
     handles, labels = axes.flat[0].get_legend_handles_labels()
+    fig.suptitle(
+        f"{SCHEME_TITLES.get(scheme, scheme)}: error norm over time, closed loop, every solver"
+    )
+    if spare:  # the legend in an empty panel, off the data
+        spare[0].set_visible(True)
+        spare[0].axis("off")
+        spare[0].legend(handles, labels, loc="center", ncol=1 + (len(labels) > 8))
+        fig.tight_layout()
+        return save(fig, out)
     fig.legend(
         handles,
         labels,
         loc="lower center",
         ncol=min(len(labels), 5),
         bbox_to_anchor=(0.5, -0.02 - 0.03 * (len(labels) > 5)),
-    )
-    fig.suptitle(
-        f"{SCHEME_TITLES.get(scheme, scheme)}: error norm over time, closed loop, every solver"
     )
     fig.tight_layout(rect=(0, 0.07 if len(labels) <= 5 else 0.1, 1, 1))
     return save(fig, out)

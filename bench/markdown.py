@@ -23,6 +23,13 @@ def number(value) -> str:
     return f"{value:.3g}"
 
 
+def mm(metres) -> str:
+    """A length given in metres, shown in millimetres (0.15 rather than 0.000150 [m])."""
+    if metres is None or not np.isfinite(metres):
+        return number(None)
+    return number(float(metres) * 1e3)
+
+
 def _cell(value) -> str:
     return str(value).replace("|", r"\|").replace("\n", " ")
 

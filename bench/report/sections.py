@@ -12,16 +12,18 @@ import numpy as np
 import pandas as pd
 
 from bench import figures, ranking
+from bench.markdown import mm, table
 from bench.markdown import number as fmt
-from bench.markdown import table
 from solvers.tolerances import kkt_tolerance
 
 #: The registry name of the reference solver (x_err is measured against its solution).
 REFERENCE = "exact"
 
+#: Columns in metres shown in millimetres.
+_MM_COLUMNS = {"pos_err_max", "pos_err_final"}
 _TABLE_COLUMNS = [
-    ("pos_err_max", "pos err max [m]"),
-    ("pos_err_final", "pos err final [m]"),
+    ("pos_err_max", "pos err max [mm]"),
+    ("pos_err_final", "pos err final [mm]"),
     ("x_err_max", "x err max"),
     ("x_err_median", "x err median"),
     ("residual_final", "residual final"),
@@ -98,8 +100,8 @@ def headline(summary: pd.DataFrame) -> list[str]:
             ratio = z["pos_err_max"] / ie["pos_err_max"] if ie["pos_err_max"] > 0 else np.inf
             lines.append(
                 f"{title} ({z['robot']}, {z['path']}), {noise}, closed loop: "
-                f"max position error Z-RNN {fmt(z['pos_err_max'])} m, IE-RNN {fmt(ie['pos_err_max'])} m "
-                f"(ratio {fmt(ratio)}); final {fmt(z['pos_err_final'])} m and {fmt(ie['pos_err_final'])} m."
+                f"max position error Z-RNN {mm(z['pos_err_max'])} mm, IE-RNN {mm(ie['pos_err_max'])} mm "
+                f"(ratio {fmt(ratio)}); final {mm(z['pos_err_final'])} mm and {mm(ie['pos_err_final'])} mm."
             )
         if REFERENCE in by_solver.index:
             ref = by_solver.loc[REFERENCE]
@@ -111,7 +113,7 @@ def headline(summary: pd.DataFrame) -> list[str]:
                 reach = f" under {_scenario_label(ref)}"
             lines.append(
                 f"{title}: the exact per-step solution{reach} tracks to "
-                f"{fmt(ref['pos_err_max'])} m (the integrator's error)."
+                f"{mm(ref['pos_err_max'])} mm (the integrator's error)."
             )
     lines += _channel_lines(closed)
     ranked = ranking.rank(summary)
@@ -148,8 +150,8 @@ def _channel_lines(closed: pd.DataFrame) -> list[str]:
         title = figures.SCHEME_TITLES.get(scheme, scheme)
         lines.append(
             f"{title}, {kind} x{scale:g} on the {channel} channel ({CHANNEL_WORDS[channel]}), "
-            f"closed loop: max position error, median over solvers, neural {fmt(neural['pos_err_max'].median())} m, "
-            f"conventional {fmt(conventional['pos_err_max'].median())} m; median x_err neural "
+            f"closed loop: max position error, median over solvers, neural {mm(neural['pos_err_max'].median())} mm, "
+            f"conventional {mm(conventional['pos_err_max'].median())} mm; median x_err neural "
             f"{fmt(neural['x_err_median'].median())}, conventional {fmt(conventional['x_err_median'].median())}."
         )
     return lines
@@ -180,14 +182,15 @@ def results_section(summary: pd.DataFrame) -> str:
         # Best as displayed: every value that rounds to the minimum, unless all do.
         best = {}
         for col, _ in _TABLE_COLUMNS:
-            shown = others[col].map(fmt)
+            show = mm if col in _MM_COLUMNS else fmt
+            shown = others[col].map(show)
             if others[col].notna().any() and shown.nunique() > 1:
-                best[col] = fmt(others[col].min())
+                best[col] = show(others[col].min())
         table_rows = []
         for _, row in rows.sort_values("solver").iterrows():
             cells = [row["solver"], row["kind"]]
             for col, _ in _TABLE_COLUMNS:
-                text = fmt(row[col])
+                text = (mm if col in _MM_COLUMNS else fmt)(row[col])
                 if row["solver_name"] != REFERENCE and best.get(col) == text:
                     text = f"**{text}**"
                 cells.append(text)
@@ -285,7 +288,7 @@ def _rate_channel_check(summary: pd.DataFrame) -> str:
         moved = np.nanmax(
             np.abs(neural_pairs["pos_err_max"] - neural_pairs["pos_err_max_clean"]).fillna(0)
         )
-        text += f" The neural solvers' pos_err_max moves by up to {fmt(float(moved))} m under the same noises."
+        text += f" The neural solvers' pos_err_max moves by up to {mm(float(moved))} mm under the same noises."
     return text
 
 

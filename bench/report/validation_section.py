@@ -6,8 +6,8 @@ from __future__ import annotations
 import pandas as pd
 
 from bench import figures, paper, validation
+from bench.markdown import mm, records
 from bench.markdown import number as fmt
-from bench.markdown import records
 
 
 def _pct(value: float) -> str:
@@ -39,6 +39,11 @@ def _settings(rows: list[dict]) -> str:
     return text
 
 
+def _mm(key: str):
+    """A records() column: the row's length ``key`` [m] shown in millimetres."""
+    return lambda row: mm(row[key])
+
+
 def _sweep_reading(z_rows: list[dict]) -> str:
     """Where the paper's Hybrid Torque error falls among the sweep's Z-RNN errors."""
     reported = paper.Z_RNN_MAX_POS_ERR_M["hybrid-torque"]
@@ -47,9 +52,9 @@ def _sweep_reading(z_rows: list[dict]) -> str:
         return ""
     low, high = min(errors), max(errors)
     if low <= reported <= high:
-        return f" The paper's {fmt(reported)} m lies within the sweep's range ({fmt(low)} to {fmt(high)} m)."
+        return f" The paper's {mm(reported)} mm lies within the sweep's range ({mm(low)} to {mm(high)} mm)."
     side = "above" if reported > high else "below"
-    return f" The paper's {fmt(reported)} m lies {side} the sweep's range ({fmt(low)} to {fmt(high)} m)."
+    return f" The paper's {mm(reported)} mm lies {side} the sweep's range ({mm(low)} to {mm(high)} mm)."
 
 
 def _paper_reading(paper_rows: list[dict]) -> str:
@@ -59,8 +64,8 @@ def _paper_reading(paper_rows: list[dict]) -> str:
     rm_z, rm_ie = by.get(("repetitive-motion", "z-rnn")), by.get(("repetitive-motion", "ie-rnn"))
     if rm_z and rm_ie:
         lines.append(
-            f"Repetitive Motion: the Z-RNN's maximum error {fmt(rm_z['pos_err_max'])} m against the paper's about "
-            f"{fmt(paper.Z_RNN_MAX_POS_ERR_M['repetitive-motion'])} m; the IE-RNN's maximum is "
+            f"Repetitive Motion: the Z-RNN's maximum error {mm(rm_z['pos_err_max'])} mm against the paper's about "
+            f"{mm(paper.Z_RNN_MAX_POS_ERR_M['repetitive-motion'])} mm; the IE-RNN's maximum is "
             f"{fmt(rm_z['pos_err_max'] / rm_ie['pos_err_max'])} times smaller "
             f"(paper: about {fmt(paper.IE_RNN_ERROR_RATIO)}) and its final error "
             f"{fmt(rm_ie['final_ratio_z_over_this'])} times smaller."
@@ -69,8 +74,8 @@ def _paper_reading(paper_rows: list[dict]) -> str:
     if ht_z and ht_ie:
         lines.append(
             f"Hybrid Torque: with the default gains the errors are far below the paper's (Z-RNN "
-            f"{fmt(ht_z['pos_err_max'])} m against about "
-            f"{fmt(paper.Z_RNN_MAX_POS_ERR_M['hybrid-torque'])} m; IE-RNN {fmt(ht_ie['pos_err_max'])} m): the "
+            f"{mm(ht_z['pos_err_max'])} mm against about "
+            f"{mm(paper.Z_RNN_MAX_POS_ERR_M['hybrid-torque'])} mm; IE-RNN {mm(ht_ie['pos_err_max'])} mm): the "
             "task-error feedback alpha (dR - J dq) + beta (R - F) in b, whose gains the paper does not give, "
             "corrects what the noise integrates; the sweep below shows the paper's magnitude returning as the "
             "feedback is weakened. "
@@ -124,7 +129,7 @@ def validation_section(
         parts.append(_settings(paper_rows) + "\n")
         parts.append(records(paper_rows, [
             ("scheme", lambda r: figures.SCHEME_TITLES[r["scheme"]]), ("solver", "solver"),
-            ("max pos err [m]", "pos_err_max"), ("final pos err [m]", "pos_err_final"),
+            ("max pos err [mm]", _mm("pos_err_max")), ("final pos err [mm]", _mm("pos_err_final")),
             ("Z-RNN final / this final", "final_ratio_z_over_this"),
             ("final drift [rad]", "drift_final"), ("the paper", "paper"),
         ]))  # fmt: skip
@@ -138,7 +143,7 @@ def validation_section(
         )
         parts.append(records(sweep, [
             ("alpha [1/s]", "alpha"), ("beta [1/s^2]", "beta"), ("solver", "solver"),
-            ("max pos err [m]", "pos_err_max"), ("final pos err [m]", "pos_err_final"),
+            ("max pos err [mm]", _mm("pos_err_max")), ("final pos err [mm]", _mm("pos_err_final")),
             ("final drift [rad]", "drift_final"), ("status", "status"),
         ]))  # fmt: skip
         z_rows = [r for r in sweep if r["solver_name"] == "z-rnn"]
@@ -146,7 +151,7 @@ def validation_section(
             parts.append(
                 "\nZ-RNN max position error by gains: "
                 + "; ".join(
-                    f"alpha {fmt(r['alpha'])}, beta {fmt(r['beta'])}: {fmt(r['pos_err_max'])} m"
+                    f"alpha {fmt(r['alpha'])}, beta {fmt(r['beta'])}: {mm(r['pos_err_max'])} mm"
                     for r in z_rows
                 )
                 + "."
@@ -184,7 +189,7 @@ def validation_section(
         )
         parts.append(records(periods, [
             ("h [ms]", "period_ms"), ("solver", "solver"), ("status", "status"),
-            ("steps", "steps"), ("max pos err [m]", lambda r: f"{r['pos_err_max']:.6g}"),
+            ("steps", "steps"), ("max pos err [mm]", lambda r: f"{r['pos_err_max'] * 1e3:.6g}"),
             ("order", "order"), ("message", lambda r: r["message"][:90] or "–"),
         ]))  # fmt: skip
     authors = (data or {}).get("authors_code", [])
@@ -211,9 +216,9 @@ def validation_section(
             ("samples", lambda r: str(r["samples"])),
             ("max joint angle diff [rad]", "max_joint_angle_diff_rad"),
             ("max joint velocity diff [rad/s]", "max_joint_velocity_diff_rad_s"),
-            ("max pos err diff [m]", "max_pos_err_diff_m"),
-            ("our max pos err [m]", "our_max_pos_err_m"),
-            ("their max pos err [m]", "their_max_pos_err_m"),
+            ("max pos err diff [mm]", _mm("max_pos_err_diff_m")),
+            ("our max pos err [mm]", _mm("our_max_pos_err_m")),
+            ("their max pos err [mm]", _mm("their_max_pos_err_m")),
         ]))  # fmt: skip
         best = min(authors, key=lambda r: r["max_joint_angle_diff_rad"])
         text = (

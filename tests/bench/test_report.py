@@ -9,7 +9,7 @@ import pytest
 
 import solvers
 from bench import matrix, report, run_matrix, store, validation
-from bench.markdown import number
+from bench.markdown import mm
 from bench.report import sections
 from problems.errors import ConfigError
 
@@ -96,7 +96,7 @@ def test_headline_numbers_come_from_the_summary(quick_run):
                 & (summary["noise"] == "harmonic") & (summary["scheme"] == "repetitive-motion")
                 & (summary["limits"] == "")]  # fmt: skip
     assert len(z) == 1
-    assert any(f"Z-RNN {number(float(z['pos_err_max'].iloc[0]))} m" in line for line in lines)
+    assert any(f"Z-RNN {mm(float(z['pos_err_max'].iloc[0]))} mm" in line for line in lines)
 
 
 def test_readme_block_matches_the_committed_run():
