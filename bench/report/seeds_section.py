@@ -84,9 +84,11 @@ def replicate_frame(summary: pd.DataFrame) -> pd.DataFrame:
     empty when no cell has a replicate."""
     frame, own, _ = swept(summary)
     problem = ["base_scenario", "noise", "scale", "channel", "mode", *(f"dim:{d}" for d in own)]
-    frame["rank"] = frame.groupby([*problem, "seed"], dropna=False)["pos_err_max"].rank(
-        method="min"
-    )
+    # A cell that did not finish (diverged, failed ...) has metrics over part of the task
+    # only: it ranks last among its problem's solvers, and its metrics are left out.
+    ok = frame["status"] == "ok"
+    frame["rank_key"] = frame["pos_err_max"].where(ok, np.inf)
+    frame["rank"] = frame.groupby([*problem, "seed"], dropna=False)["rank_key"].rank(method="min")
     keys = [*problem, "solver"]
     rows = []
     for values, group in frame.groupby(keys, dropna=False, sort=True):
@@ -96,8 +98,9 @@ def replicate_frame(summary: pd.DataFrame) -> pd.DataFrame:
         row = dict(zip(keys, values, strict=True))
         row["seeds"] = seeds
         row["ok"] = int((group["status"] == "ok").sum())
+        finished = group[group["status"] == "ok"]
         for column, heading, scale in METRICS:
-            row[heading] = _band(group[column], scale)
+            row[heading] = _band(finished[column], scale)
         ranks = group["rank"].dropna()
         row["rank (median, range)"] = (
             f"{ranks.median():g} ({ranks.min():g}-{ranks.max():g})" if len(ranks) else "–"
@@ -124,7 +127,8 @@ def seeds_section(summary: pd.DataFrame) -> str:
             "seeds at most). Each metric: the median over the seeds and, in brackets, the 5-95 % "
             "band of the seeds' values (percentiles with linear interpolation). Rank: each "
             "solver's place by the largest position error among the solvers of the same "
-            "problem and seed, median and range over the seeds.\n",
+            "problem and seed (a cell that did not finish ranks last), median and range over "
+            "the seeds; the metrics are over the finished (ok) cells only.\n",
             md_table(columns, rows),
         ]
     )
@@ -143,7 +147,9 @@ def sweep_figures(summary: pd.DataFrame, out: Path) -> list[tuple[str, Path]]:
         values = pd.to_numeric(frame[f"dim:{name}"], errors="coerce")
         if values.nunique() < 3:
             continue
+        # finished cells only (a diverged cell's metrics cover part of the task)
         data = frame.assign(x=values).dropna(subset=["x"])
+        data = data[data["status"] == "ok"]
         others = [f"dim:{d}" for d in [*own, *params] if d != name]
         panels = sorted(data["base_scenario"].unique())
         cols = min(2, len(panels))

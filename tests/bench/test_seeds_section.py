@@ -55,3 +55,17 @@ def test_a_figure_along_a_swept_dimension_with_three_values(tmp_path):
     assert [title for title, _ in made] == ["Max position error against nu1"]
     assert made[0][1].is_file() and made[0][1].stat().st_size > 10_000
     assert sweep_figures(_summary(nu1s=(100, 500)), tmp_path / "two") == []
+
+
+def test_a_cell_that_did_not_finish_ranks_last_and_its_metrics_are_left_out():
+    """A diverged cell stops with the error of its first steps (0 at t = 0): it must
+    not rank first, nor pull the band down."""
+    summary = _summary()
+    diverged = summary["solver"] == "ie-rnn@nu1=1000"
+    summary.loc[diverged, ["status", "pos_err_max"]] = ["diverged", 0.0]
+    summary.loc[diverged & (summary["seed"] == 4), "status"] = "ok"  # one seed finished
+    summary.loc[diverged & (summary["seed"] == 4), "pos_err_max"] = 5e-3
+    frame = replicate_frame(summary).set_index(["base_scenario", "solver"])
+    row = frame.loc[("repetitive-motion/jaco2/starfish", "ie-rnn@nu1=1000")]
+    assert row["ok"] == 1 and row["pos err max [mm]"] == "5 [5, 5]"
+    assert row["rank (median, range)"] == "4 (4-4)"  # last on every seed
