@@ -105,16 +105,20 @@ def headline(summary: pd.DataFrame) -> list[str]:
             )
         if REFERENCE in by_solver.index:
             ref = by_solver.loc[REFERENCE]
-            if ref["noise"] == "none":
-                reach = " without noise"
-            elif ref["channel"] == "rate":
-                reach = ", which rate noise does not reach,"
-            else:
-                reach = f" under {_scenario_label(ref)}"
-            lines.append(
-                f"{title}: the exact per-step solution{reach} tracks to "
-                f"{mm(ref['pos_err_max'])} mm (the integrator's error)."
-            )
+            where = f"{title} ({ref['robot']}, {ref['path']})"
+            if ref["noise"] == "none" or ref["channel"] == "rate":
+                reach = (
+                    " without noise"
+                    if ref["noise"] == "none"
+                    else (f", which {_scenario_label(ref)} does not reach,")
+                )
+                lines.append(
+                    f"{where}: the exact per-step solution{reach} tracks to "
+                    f"{mm(ref['pos_err_max'])} mm (the integrator's error)."
+                )
+            else:  # noise that reaches it: no longer the integrator's error alone
+                lines.append(f"{where}: the exact per-step solution under {_scenario_label(ref)} "
+                             f"tracks to {mm(ref['pos_err_max'])} mm.")  # fmt: skip
     lines += _channel_lines(closed)
     ranked = ranking.rank(summary)
     fastest = ranked.iloc[0]
@@ -318,14 +322,28 @@ def limitations_section(summary: pd.DataFrame, meta: dict) -> str:
         lines.append(
             f"- {len(meta['lost_cells'])} cells were lost (their worker died); `--resume` runs them."
         )
-    lines += [
-        "- The JACO2's inertias are approximations (kinova-ros masses, cylinders centred mid-link); they "
-        "matter only for the Hybrid Torque scheme.",
-        "- The paper gives no Hybrid Torque gains; the scheme's documented defaults are used "
-        "(problems/schemes/hybrid_torque.py). Its db needs d(dJ dq)/dt, a central difference along the motion.",
-        "- Neural solvers start from Y(0) = 0 (the authors' choice): their x_err_max is the start-up "
-        "transient; x_err_median and the final values describe the tracking.",
-        "- Solve times are wall-clock times on a shared machine, one BLAS thread per worker; medians and "
-        "percentiles, not means, are reported. The box plots use the recorded (thinned) steps.",
-    ]
+    # Only what applies to this run's cells.
+    torque = summary[summary["scheme"] == "hybrid-torque"]
+    if torque["robot"].astype(str).str.startswith("jaco2").any():
+        lines.append(
+            "- The JACO2's inertias are approximations (kinova-ros masses, cylinders centred "
+            "mid-link); of this run's schemes they matter for Hybrid Torque only."
+        )
+    if len(torque):
+        lines.append(
+            "- The paper gives no Hybrid Torque gains; where a matrix sets none, the scheme's "
+            "documented defaults are used (problems/schemes/hybrid_torque.py). Its db needs "
+            "d(dJ dq)/dt, a central difference along the motion."
+        )
+    if (summary["kind"] == "neural").any():
+        lines.append(
+            "- Neural solvers start from Y(0) = 0 (the authors' choice) unless a solver sets "
+            '`y0 = "exact"`: their x_err_max is the start-up transient; x_err_median and the '
+            "final values describe the tracking."
+        )
+    lines.append(
+        "- Solve times are wall-clock times on a shared machine, one BLAS thread per worker; "
+        "medians and percentiles, not means, are reported. The box plots use the recorded "
+        "(thinned) steps."
+    )
     return "\n".join(lines)
