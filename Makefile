@@ -1,13 +1,14 @@
 # Two commands set everything up on a machine with Python 3.11 and pip:
 #   make run    create .venv if absent, install, run the main job (into runs/latest,
 #               ignored by git; `make reference` regenerates the committed results/latest)
-#   make test   create .venv if absent, install, lint, run the test suite
+#   make test   create .venv if absent, install (and Debian's Chromium for the browser
+#               test of report.html, scripts/install-browser), lint, run the test suite
 PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: run reference test test-slow lint format install clean
+.PHONY: run reference test test-slow lint format install clean browser
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -32,7 +33,11 @@ reference: $(STAMP)
 	$(BIN)/ndqp perf --out results/latest
 	$(BIN)/ndqp report results/latest --readme README.md
 
-test: $(STAMP)
+# Debian's Chromium and its driver, for the browser test of report.html (needs root or sudo).
+browser:
+	scripts/install-browser
+
+test: $(STAMP) browser
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 	$(BIN)/python -m pytest

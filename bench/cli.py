@@ -90,6 +90,11 @@ def schema_command() -> None:
     click.echo(json_schema(), nl=False)
 
 
+def _echo_report(path) -> None:
+    """The report's two pages: report.md and report.html beside it."""
+    click.echo(f"report: {path} (and {path.with_suffix('.html').name})")
+
+
 def _split(value: str | None) -> list[str] | None:
     return [item.strip() for item in value.split(",") if item.strip()] if value else None
 
@@ -191,7 +196,7 @@ def run_command(matrix, out, jobs, executor, scheduler, connect_timeout, resume,
     if not no_report:
         from bench.report import write_report
 
-        click.echo(f"report: {write_report(out)}")
+        _echo_report(write_report(out))
     if report.lost:
         for cell, reason in sorted(report.lost.items()):
             click.echo(f"ndqp: lost cell {cell}: {reason}", err=True)
@@ -299,7 +304,7 @@ def report_command(directory: str, readme: str | None) -> None:
     """Write DIRECTORY/report.md and DIRECTORY/figures/ from a run's tables."""
     from bench.report import update_readme, write_report
 
-    click.echo(f"report: {write_report(directory)}")
+    _echo_report(write_report(directory))
     if readme:
         changed = update_readme(readme, directory)
         click.echo(f"{readme}: results block {'updated' if changed else 'already up to date'}")
@@ -329,7 +334,7 @@ def validate_command(directory: str) -> None:
 
     load_run(directory)  # a clear error for a directory that holds no run
     click.echo(f"validation: {compute(directory)}")
-    click.echo(f"report: {write_report(directory)}")
+    _echo_report(write_report(directory))
 
 
 @cli.command("compare")

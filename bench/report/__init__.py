@@ -1,6 +1,9 @@
-"""Reports of a run: report.md, figures/ and the README's results block.
+"""Reports of a run: report.md, report.html, figures/ and the README's results block.
 
-* :mod:`bench.report.document`: assembles and writes report.md (``write_report``).
+* :mod:`bench.report.document`: assembles and writes report.md and report.html
+  (``write_report``).
+* :mod:`bench.report.html`, :mod:`bench.report.html_figures`: report.html, one
+  self-contained page with interactive figures and sortable, filterable tables.
 * :mod:`bench.report.sections`: metadata, headline, results, ranking, noise, limitations.
 * :mod:`bench.report.validation_section`, :mod:`bench.report.performance_section`.
 * :mod:`bench.report.readme`: the README block (``update_readme``).

@@ -14,6 +14,7 @@ import pandas as pd
 
 from bench import figures, validation
 from bench.matrix import MATRIX_DIR, shipped_names
+from bench.report.html import HTML, render_html
 from bench.report.limits_section import limits_figures, limits_section
 from bench.report.performance_section import performance_section
 from bench.report.sections import (
@@ -162,7 +163,7 @@ def _matrix_argument(meta: dict) -> str:
 
 
 def write_report(directory: str | Path) -> Path:
-    """Write DIR/report.md and DIR/figures/ from the run's tables.
+    """Write DIR/report.md, DIR/figures/ and DIR/report.html from the run's tables.
 
     Raises
     ------
@@ -182,6 +183,9 @@ def write_report(directory: str | Path) -> Path:
     extra = [validation_section(summary, meta, validation.load(directory), steps), "",
              performance_section(directory, meta), ""]  # fmt: skip
     text = render(directory, meta, main, figure_list, extra, every_cell=summary)
+    # Both pages made before either is written: a failure leaves the previous pair.
+    page = render_html(directory, meta, text, figure_list, main, steps[steps["role"] == "main"])
     path = directory / REPORT
     atomic_write_bytes(path, text.encode())
+    atomic_write_bytes(directory / HTML, page)
     return path

@@ -155,6 +155,8 @@ def sweep_figures(summary: pd.DataFrame, out: Path) -> list[tuple[str, Path]]:
         cols = min(2, len(panels))
         rows = -(-len(panels) // cols)
         fig, axes = plt.subplots(rows, cols, figsize=(6.5 * cols, 3.6 * rows), squeeze=False)
+        # one palette over the figure's labels: labels outside the registry stay distinct
+        palette = colours(sorted(data["base_solver" if name in params else "solver"].unique()))
         for ax, panel in zip(axes.flat, panels, strict=False):
             mine = data[data["base_scenario"] == panel]
             line_keys = [
@@ -172,7 +174,7 @@ def sweep_figures(summary: pd.DataFrame, out: Path) -> list[tuple[str, Path]]:
                     high=lambda v: np.percentile(v, 95),
                 )
                 label = _line_label(key, line_keys)
-                colour = colours([key[0]])[key[0]]
+                colour = palette[key[0]]
                 style = _STYLES[styles[key[0]] % len(_STYLES)]
                 styles[key[0]] += 1
                 ax.plot(

@@ -45,3 +45,32 @@ def sigint_default_in_child() -> None:
     suite started in the background or under nohup) is inherited across exec, and
     Python then leaves it ignored."""
     signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+#: A user's own study (the studies issue's "done when"): a grid of nu1 (3 values) x
+#: seeds (5) x two robots, nothing named (tests/bench/test_study.py, report/test_html.py).
+STUDY = """\
+name = "my-study"
+description = "z-rnn over a nu1 grid, five seeds, two robots"
+
+[settings]
+duration = 0.04
+record_every = 4
+warmup_steps = 0
+
+[[scenarios]]
+scheme = "repetitive-motion"
+robot = ["jaco2", "panda"]
+path = "starfish"
+path_size = 0.01
+seeds = 5
+noises = [{ kind = "random-gaussian", scale = 0.1 }]
+
+[[solvers]]
+name = "z-rnn"
+params = { nu1 = [10.0, 100.0, 1000.0] }
+
+[[solvers]]
+name = "exact"
+"""
+CELLS = 2 * 5 * (3 + 1)

@@ -8,47 +8,10 @@ from __future__ import annotations
 import re
 
 import pandas as pd
-import pytest
 from click.testing import CliRunner
 
 from bench.cli import cli
-
-STUDY = """\
-name = "my-study"
-description = "z-rnn over a nu1 grid, five seeds, two robots"
-
-[settings]
-duration = 0.04
-record_every = 4
-warmup_steps = 0
-
-[[scenarios]]
-scheme = "repetitive-motion"
-robot = ["jaco2", "panda"]
-path = "starfish"
-path_size = 0.01
-seeds = 5
-noises = [{ kind = "random-gaussian", scale = 0.1 }]
-
-[[solvers]]
-name = "z-rnn"
-params = { nu1 = [10.0, 100.0, 1000.0] }
-
-[[solvers]]
-name = "exact"
-"""
-CELLS = 2 * 5 * (3 + 1)
-
-
-@pytest.fixture(scope="module")
-def study(tmp_path_factory):
-    root = tmp_path_factory.mktemp("study")
-    (root / "study.toml").write_text(STUDY)
-    result = CliRunner().invoke(
-        cli, ["run", str(root / "study.toml"), "--out", str(root / "run"), "--quiet"]
-    )
-    assert result.exit_code == 0, result.output
-    return root
+from tests.bench.helpers import CELLS, STUDY
 
 
 def test_dry_run_prints_the_count_and_an_estimate_and_writes_nothing(tmp_path):
