@@ -85,6 +85,18 @@ def headline_cells(closed: pd.DataFrame, scheme: str) -> pd.DataFrame:
     return rows[rows["problem"] == first].drop_duplicates("solver_name").set_index("solver_name")
 
 
+def _named(title: str, row) -> str:
+    """A headline solver's name, with its label where that says more (a grid point)."""
+    return title if row["solver"] == row.name else f"{title} (`{row['solver']}`)"
+
+
+def _seed_words(row, closed: pd.DataFrame) -> str:
+    """ ", seed 0" where the run has other seeds of the cell's scheme (its replicates are
+    in the statistics over seeds), else nothing."""
+    seeds = closed.loc[closed["scheme"] == row["scheme"], "seed"].nunique()
+    return f", seed {row['seed']}" if seeds > 1 else ""
+
+
 def headline(summary: pd.DataFrame) -> list[str]:
     """Key findings as sentences, computed from the summary (the README quotes them)."""
     lines = []
@@ -99,13 +111,14 @@ def headline(summary: pd.DataFrame) -> list[str]:
             noise = _scenario_label(z)
             ratio = z["pos_err_max"] / ie["pos_err_max"] if ie["pos_err_max"] > 0 else np.inf
             lines.append(
-                f"{title} ({z['robot']}, {z['path']}), {noise}, closed loop: "
-                f"max position error Z-RNN {mm(z['pos_err_max'])} mm, IE-RNN {mm(ie['pos_err_max'])} mm "
+                f"{title} ({z['robot']}, {z['path']}{_seed_words(z, closed)}), {noise}, closed loop: "
+                f"max position error {_named('Z-RNN', z)} {mm(z['pos_err_max'])} mm, "
+                f"{_named('IE-RNN', ie)} {mm(ie['pos_err_max'])} mm "
                 f"(ratio {fmt(ratio)}); final {mm(z['pos_err_final'])} mm and {mm(ie['pos_err_final'])} mm."
             )
         if REFERENCE in by_solver.index:
             ref = by_solver.loc[REFERENCE]
-            where = f"{title} ({ref['robot']}, {ref['path']})"
+            where = f"{title} ({ref['robot']}, {ref['path']}{_seed_words(ref, closed)})"
             if ref["noise"] == "none" or ref["channel"] == "rate":
                 reach = (
                     " without noise"
