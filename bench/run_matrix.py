@@ -10,7 +10,7 @@ from typing import TextIO
 
 import pandas as pd
 
-from bench import executors
+from bench import executors, run_files, run_lock
 from bench import meta as run_meta
 from bench.estimate import cost_table, job_cost
 from bench.matrix import Matrix
@@ -33,6 +33,9 @@ class RunReport:
         harness itself raised); ``--resume`` runs them again.
     summary, steps
         The consolidated tables.
+    set_aside
+        Shard files resume could not use (another run's, damaged), moved to
+        ``shards/set-aside/``.
     """
 
     directory: Path
@@ -41,6 +44,7 @@ class RunReport:
     lost: dict[str, str] = field(default_factory=dict)
     summary: pd.DataFrame | None = None
     steps: pd.DataFrame | None = None
+    set_aside: list[str] = field(default_factory=list)
 
     @property
     def complete(self) -> bool:
@@ -76,9 +80,17 @@ def run(
             f"unknown executor {executor!r}; valid executors: {', '.join(executors.EXECUTORS)}"
         )
     directory = RunDirectory(Path(out))
+    with run_lock.hold(directory.path, "run"), run_files.tracking(directory.path):
+        return _run_locked(matrix, directory, executor, jobs, scheduler, resume, progress,
+                           overwrite, connect_timeout, session_started)  # fmt: skip
+
+
+def _run_locked(matrix, directory, executor, jobs, scheduler, resume, progress, overwrite,
+                connect_timeout, session_started) -> RunReport:  # fmt: skip
+    """:func:`run` with the directory's lock held."""
     matrix_hash = matrix.hash
     done = directory.open(matrix_hash, matrix.name, resume, overwrite)
-    report = RunReport(directory.path, skipped=sorted(done))
+    report = RunReport(directory.path, skipped=sorted(done), set_aside=directory.set_aside)
     # Longest first (by steps): the last jobs to finish are then short ones, which keeps
     # the workers busy until the end.
     pending = sorted(matrix.jobs(done), key=lambda job: job.steps, reverse=True)
@@ -127,6 +139,10 @@ def run(
         with executors.executor(executor, 1, scheduler, connect_timeout) as submit_all:
             one_pass(submit_all, [job])
     report.steps, report.summary = directory.consolidate(matrix_hash)
+    # Complete: the consolidated rows are the matrix's cells, no more and no fewer.
+    missing = {c.id for c in matrix.cells} - set(report.summary["cell"])
+    for cell in sorted(missing - set(report.lost)):
+        report.lost[cell] = "its shards are missing from the run directory"
     meta.update(
         finished=run_meta.now(), complete=report.complete, lost_cells=sorted(report.lost),
         elapsed_s=earlier_s + time.perf_counter() - session_started,

@@ -18,6 +18,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import re
 import tempfile
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -26,7 +27,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from bench import schema
+from bench import run_files, run_lock, schema
 from problems.errors import ConfigError
 
 META = "meta.json"
@@ -195,25 +196,45 @@ class RunDirectory:
     def __init__(self, path: Path) -> None:
         self.path = Path(path)
         self.shards = self.path / SHARDS
+        self.set_aside: list[str] = []  # shards resume moved aside (see finished)
 
     # -- metadata -----------------------------------------------------------------------
 
     def read_meta(self) -> dict[str, Any] | None:
+        """meta.json, or None when there is none.
+
+        Raises
+        ------
+        ConfigError
+            If it is unreadable, not UTF-8, not JSON, or not a run's metadata (a JSON
+            object with the matrix hash and name).
+        """
         meta = self.path / META
         if not meta.is_file():
             return None
         try:
-            return json.loads(meta.read_text(encoding="utf-8"))
-        except (OSError, json.JSONDecodeError) as exc:
-            raise ConfigError(f"{meta}: unreadable ({exc})") from None
+            data = json.loads(meta.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise ConfigError(f"{meta}: unreadable ({exc}); {_DAMAGED}") from None
+        if not isinstance(data, dict) or not {"matrix_hash", "matrix_name"} <= set(data):
+            raise ConfigError(
+                f"{meta}: not an ndqp run's metadata (a JSON object with matrix_hash and "
+                f"matrix_name, got {type(data).__name__}); {_DAMAGED}"
+            )
+        return data
 
     def write_meta(self, meta: dict[str, Any]) -> None:
         text = json.dumps(meta, indent=2, sort_keys=True, default=str) + "\n"
         atomic_write_bytes(self.path / META, text.encode())
 
-    #: What a run writes into its directory (``--overwrite`` removes these and nothing else).
-    RUN_FILES = (META, STEPS, SUMMARY, SUMMARY_CSV, "report.md", "validation.json")
-    RUN_DIRS = (SHARDS, "figures")
+    #: What a run writes at the top of its directory, by name (a run made before the
+    #: manifest of :mod:`bench.run_files` existed is cleared by these names).
+    RUN_FILES = (META, STEPS, SUMMARY, SUMMARY_CSV, "report.md", "report.html", "validation.json")
+    #: The figures and performance files such a run wrote, by pattern.
+    LEGACY_PATTERNS = ("figures/paper_panels_*.png", "figures/error_norm_*.png",
+                       "figures/solve_times_*.png", "figures/accuracy_vs_time.png",
+                       "figures/sweep_*.png", "figures/limits_*.png", "perf/perf.csv",
+                       "perf/perf.md", "perf/scaling_*.csv", "perf/scaling_dof.png")  # fmt: skip
 
     def open(
         self, matrix_hash: str, matrix_name: str, resume: bool, overwrite: bool = False
@@ -234,11 +255,13 @@ class RunDirectory:
             raise ConfigError("--resume and --overwrite exclude each other")
         if self.path.exists() and not self.path.is_dir():
             raise ConfigError(f"--out {self.path}: is a file; give a directory")
+        run_files.refuse_links(self.path)
         meta = self.read_meta() if self.path.is_dir() else None
         if meta is not None and overwrite:
             return set()
         if meta is None:
-            if self.path.is_dir() and any(self.path.iterdir()):
+            own = {run_lock.LOCK, run_files.MANIFEST}
+            if self.path.is_dir() and any(p.name not in own for p in self.path.iterdir()):
                 raise ConfigError(
                     f"--out {self.path}: not empty and holds no ndqp run; choose another directory"
                 )
@@ -256,17 +279,24 @@ class RunDirectory:
             )
         return self.finished(matrix_hash)
 
-    def clear(self) -> None:
-        """Remove a previous run's files (only what a run writes)."""
-        import shutil
-
+    def clear(self) -> list[str]:
+        """Remove a previous run's files: those it listed in its manifest, its shards, and
+        the files such a run writes by name; never a user's file beside them, never
+        through a symbolic link. Returns the removed relative paths."""
         if self.read_meta() is None:
-            return
-
-        for name in self.RUN_FILES:
-            (self.path / name).unlink(missing_ok=True)
-        for name in self.RUN_DIRS:
-            shutil.rmtree(self.path / name, ignore_errors=True)
+            return []
+        removed = run_files.remove_written(self.path, _is_shard)
+        legacy = [self.path / name for name in self.RUN_FILES]
+        legacy += [p for pattern in self.LEGACY_PATTERNS for p in self.path.glob(pattern)]
+        for path in legacy:
+            if path.is_file() and not path.is_symlink():
+                path.unlink()
+                removed.append(str(path.relative_to(self.path)))
+        for name in run_files.RUN_FOLDERS:
+            folder = self.path / name
+            if folder.is_dir() and not folder.is_symlink() and not any(folder.iterdir()):
+                folder.rmdir()
+        return removed
 
     # -- shards -------------------------------------------------------------------------
 
@@ -277,15 +307,20 @@ class RunDirectory:
         if not self.shards.is_dir():
             return done
         for leftover in self.shards.glob(".*.tmp"):
-            leftover.unlink(missing_ok=True)
+            leftover.unlink(missing_ok=True)  # a write cut short: never a finished file
         for summary in self.shards.glob("*.summary.parquet"):
             steps = summary.with_name(summary.name.replace(".summary.", ".steps."))
             try:
                 frame = read_parquet(summary, schema.SUMMARY_COLUMNS, matrix_hash)
                 read_parquet(steps, schema.STEP_COLUMNS, matrix_hash)
             except ConfigError:
-                summary.unlink(missing_ok=True)
-                steps.unlink(missing_ok=True)
+                # another run's, damaged or half there: kept, out of the way, and said
+                for path in (summary, steps):
+                    if path.is_file():
+                        aside = self.shards / SET_ASIDE / path.name
+                        aside.parent.mkdir(exist_ok=True)
+                        os.replace(path, aside)
+                        self.set_aside.append(path.name)
                 continue
             done.add(str(frame["cell"].iloc[0]))
         return done
@@ -314,6 +349,23 @@ class RunDirectory:
         step_table, summary = tables
         atomic_write_bytes(self.path / SUMMARY_CSV, summary.to_csv(index=False).encode())
         return step_table, summary
+
+
+_DAMAGED = "move it away or choose another directory (--overwrite replaces the run)"
+#: Where resume moves shards it cannot use (another run's, damaged, half written).
+SET_ASIDE = "set-aside"
+_SHARD = re.compile(r"^.+-[0-9a-f]{10}\.(steps|summary)\.parquet$")
+
+
+def _is_shard(path: Path) -> bool:
+    """A shard of an ndqp run (named as :func:`shard_name` names them and tagged with a
+    matrix hash, or unreadable under such a name)."""
+    if not path.is_file() or not _SHARD.match(path.name):
+        return False
+    try:
+        return _HASH_KEY in (pq.read_schema(path).metadata or {})
+    except (pa.ArrowInvalid, OSError):
+        return True
 
 
 def _empty(columns: tuple[schema.Column, ...]) -> pd.DataFrame:

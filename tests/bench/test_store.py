@@ -12,7 +12,10 @@ from problems.errors import ConfigError
 
 
 def _listing(path):
-    return sorted((p.relative_to(path), p.stat().st_mtime_ns) for p in path.rglob("*"))
+    """Every file and its mtime, but the lock, which each command takes (and names
+    itself in), refused or not."""
+    return sorted((p.relative_to(path), p.stat().st_mtime_ns) for p in path.rglob("*")
+                  if p.name != ".ndqp.lock")  # fmt: skip
 
 
 def test_runs_are_never_mixed(quick_run, tmp_path):

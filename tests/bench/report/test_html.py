@@ -1,7 +1,8 @@
 """report.html (bench/report/html.py) in a real headless browser: Debian's Chromium.
 
-Two reports: a small run made here with a seed grid and a nu1 grid (so the sweep figure
-appears), and the committed paper run regenerated into a copy. Each must load from disk
+Three reports: a small run made here with a seed grid and a nu1 grid (so the sweep figure
+appears), the user's study of tests.bench.helpers.STUDY, and the committed paper run's
+page (results/latest/report.html). Each must load from disk
 with no console error, every plotly figure must render and every image decode, the
 tables must sort and filter, and the page must reference no file and no URL. The browser
 is the one ``make browser`` installs (scripts/install-browser); without it these tests
@@ -93,11 +94,13 @@ def grid_report(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="module")
 def paper_report(tmp_path_factory) -> Path:
-    """The committed paper run's report, regenerated into a copy (results/ untouched)."""
+    """The committed paper run's report.html (and its report.md), copied: steps.parquet
+    is not committed, so a clean clone cannot regenerate it; the page is the one users
+    open."""
     copy = tmp_path_factory.mktemp("html-paper") / "latest"
-    shutil.copytree(ROOT / "results" / "latest", copy,
-                    ignore=shutil.ignore_patterns("shards", "report.html"))  # fmt: skip
-    write_report(copy)
+    copy.mkdir()
+    for name in ("report.html", "report.md"):
+        shutil.copy(ROOT / "results" / "latest" / name, copy / name)
     return copy / "report.html"
 
 
