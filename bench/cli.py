@@ -35,7 +35,7 @@ _LISTS = sorted([*_REGISTRIES, "solvers", "matrices"])
 
 
 #: Show the traceback of an unexpected error (--debug, or NDQP_DEBUG=1).
-_DEBUG = {"on": bool(os.environ.get("NDQP_DEBUG"))}
+_DEBUG = {"on": bool(os.environ.get("NDQP_DEBUG")), "argv": []}
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -44,6 +44,8 @@ _DEBUG = {"on": bool(os.environ.get("NDQP_DEBUG"))}
 def cli(debug: bool) -> None:
     """ndqp-bench: neural-dynamics against conventional QP solvers on robot control QPs."""
     _DEBUG["on"] |= debug
+    if not {"--help", "-h"} & set(_DEBUG["argv"]):  # help works with broken plugins
+        solvers.check_plugins()
 
 
 def _list_solvers() -> None:
@@ -174,6 +176,7 @@ INTERNAL_ERROR = 70
 def main(argv: list[str] | None = None) -> None:
     """Entry point: user errors print their lines and exit with status 2; an unexpected
     error says that it is one (status 70) and how to see its traceback."""
+    _DEBUG["argv"] = list(sys.argv[1:] if argv is None else argv)
     try:
         cli.main(args=argv, prog_name="ndqp", standalone_mode=False)
     except click.exceptions.Abort:

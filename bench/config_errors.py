@@ -4,11 +4,19 @@ and the checks of single values that record such problems."""
 
 from __future__ import annotations
 
-import difflib
 import math
 from typing import Any
 
 from problems.errors import ConfigError
+from problems.registry import suggestion
+
+#: The most control steps one task may have: beyond 2^53 a float no longer tells one
+#: step count from the next (and no run gets there: see :mod:`bench.workload_guard`).
+MAX_STEPS = 2**53
+#: The longest ``step_timeout`` or ``cell_timeout`` [s] (11.6 days; 0: no limit): the
+#: step limit is an interval timer, which takes at most about 9.2e9 s on 64-bit Linux
+#: (``signal.setitimer`` raises OverflowError above), and no cell is meant to run longer.
+MAX_TIMEOUT = 1e6
 
 
 class Errors:
@@ -28,8 +36,26 @@ class Errors:
 
 def suggest(word: str, valid) -> str:
     """ " (did you mean 'x'?)" when ``word`` is close to one of ``valid``, else ""."""
-    close = difflib.get_close_matches(word, list(valid), n=1)
-    return f" (did you mean {close[0]!r}?)" if close else ""
+    return suggestion(word, valid)
+
+
+def timing_problem(period: float, duration: float) -> str:
+    """Why a control period h and a task duration T [s] cannot make a task ("" when they
+    can): h and T finite and > 0, h <= T, and at most :data:`MAX_STEPS` steps."""
+    if not (math.isfinite(period) and period > 0):
+        return f"the period must be a finite number of seconds > 0, got {period}"
+    if not (math.isfinite(duration) and duration > 0):
+        return f"the duration must be a finite number of seconds > 0, got {duration}"
+    if period > duration:
+        return f"period {period} s is longer than the duration {duration} s"
+    count = duration / period
+    if count > MAX_STEPS:
+        shown = f"{count:.3g}" if math.isfinite(count) else "over 1e308"
+        return (
+            f"duration {duration:g} s at period {period:g} s makes {shown} steps, beyond the "
+            f"2^53 = {MAX_STEPS:.3g} a run can count"
+        )
+    return ""
 
 
 def check_keys(errors: Errors, where: str, table: dict, valid: set[str]) -> None:

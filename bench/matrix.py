@@ -64,7 +64,7 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from bench.config_errors import Errors, suggest
+from bench.config_errors import Errors, suggest, timing_problem
 from problems.errors import ConfigError
 
 MODES = ("closed-loop", "lockstep")
@@ -327,12 +327,14 @@ class Matrix:
             replace(s, duration=duration or s.duration, period=period or s.period)
             for s in scenarios
         ]
-        for pair in sorted({(s.period, s.duration) for s in scenarios}):
-            if pair[0] > pair[1]:
-                errors.add(
-                    "--period/--duration",
-                    f"period {pair[0]} s is longer than the duration {pair[1]} s",
-                )
+        # Most steps first: one line for an override that breaks several timings.
+        pairs = sorted(
+            {(s.period, s.duration) for s in scenarios}, key=lambda p: (-p[1] / p[0], p[0])
+        )
+        problems = [problem for pair in pairs if (problem := timing_problem(*pair))]
+        if problems:
+            more = f" (and {len(problems) - 1} other timings)" if len(problems) > 1 else ""
+            errors.add("--period/--duration", problems[0] + more)
         errors.raise_if_any()
         chosen = [
             s for s in self.solvers
@@ -384,3 +386,11 @@ def load(name_or_path: str | Path) -> Matrix:
 def shipped_names() -> list[str]:
     """Names of the matrices shipped with the package."""
     return sorted(p.stem for p in MATRIX_DIR.glob("*.toml"))
+
+
+def hash_difference(old_matrix: dict[str, Any] | None, new_matrix: Matrix) -> list[str]:
+    """The fields that differ between the matrix a run recorded (meta.json's "matrix")
+    and ``new_matrix``, one phrase each (see :func:`bench.matrix_diff.hash_difference`)."""
+    from bench import matrix_diff
+
+    return matrix_diff.hash_difference(old_matrix, new_matrix)

@@ -15,7 +15,15 @@ import numpy as np
 
 import solvers as solver_registry
 from bench.assembly import limit_options
-from bench.config_errors import Errors, check_keys, finite_params, number, suggest
+from bench.config_errors import (
+    MAX_TIMEOUT,
+    Errors,
+    check_keys,
+    finite_params,
+    number,
+    suggest,
+    timing_problem,
+)
 from bench.grid import expand_scenario, expand_solver
 from bench.matrix import (
     MATRIX_DIR,
@@ -55,6 +63,12 @@ _SCENARIO_KEYS = {
 }
 _SCENARIO_KEYS |= set(_SETTINGS) | {"seeds"}
 _SOLVER_KEYS = {"name", "label", "params", "y0", "extra"}
+#: The scheme options a scenario sets by other keys than ``gains``.
+_ELSEWHERE = {"robot": "robot", "path": "path", "limits": "limits", "limit_gain": "limits.gain",
+              "relax": "limits.relax"}  # fmt: skip
+#: The joint count of each robot a matrix named (loading an arm takes a while; the
+#: workload estimate, :mod:`bench.workload_guard`, needs only this).
+JOINTS: dict[str, int] = {}
 
 
 def _check_timing(errors: Errors, key: str, period: float, duration: float) -> None:
@@ -62,8 +76,10 @@ def _check_timing(errors: Errors, key: str, period: float, duration: float) -> N
         errors.add(f"{key}.period", f"must be > 0 s, got {period}")
     if duration <= 0:
         errors.add(f"{key}.duration", f"must be > 0 s, got {duration}")
-    if period > 0 and duration > 0 and period > duration:
-        errors.add(f"{key}.period", f"period {period} s is longer than the duration {duration} s")
+    if period > 0 and duration > 0:
+        problem = timing_problem(period, duration)
+        if problem:
+            errors.add(f"{key}.period" if period > duration else f"{key}.duration", problem)
 
 
 def _settings(errors: Errors, where: str, table: dict, defaults: dict[str, Any]) -> dict[str, Any]:
@@ -73,12 +89,20 @@ def _settings(errors: Errors, where: str, table: dict, defaults: dict[str, Any])
             value = number(errors, f"{where}.{key}" if where else key, table[key], kind)
             if value is not None:
                 out[key] = value
-    for key in ("record_every",):
+    # Only the keys of this table: the defaults were checked where they were given.
+    given = {key for key in _SETTINGS if key in table}
+    for key in given & {"record_every"}:
         if out[key] < 1:
             errors.add(f"{where}.{key}", f"must be >= 1, got {out[key]}")
-    for key in ("seed", "warmup_steps", "step_timeout", "cell_timeout"):
+    for key in given & {"seed", "warmup_steps", "step_timeout", "cell_timeout"}:
         if out[key] < 0:
             errors.add(f"{where}.{key}", f"must be >= 0, got {out[key]}")
+    for key in given & {"step_timeout", "cell_timeout"}:
+        if out[key] > MAX_TIMEOUT:
+            errors.add(
+                f"{where}.{key}",
+                f"must be at most {MAX_TIMEOUT:g} s (11.6 days; 0: no limit), got {out[key]:g}",
+            )
     return out
 
 
@@ -111,10 +135,14 @@ def _parse_solvers(errors: Errors, document: dict) -> list[SolverSpec]:
         if not isinstance(extra, bool):
             errors.add(f"{key}.extra", f"must be true or false, got {extra!r}")
             extra = False
+        wrong = solver_registry.parameter_problems(name, params)
+        for param, message in wrong:
+            errors.add(f"{key}.params.{param}", message)
         try:
-            solver_registry.load(name, **params)
+            if not wrong:
+                solver_registry.load(name, **params)
         except ConfigError as exc:
-            errors.add(f"{key}", str(exc))
+            errors.add(f"{key}.name" if name not in solver_registry.names() else key, str(exc))
         label = table.get("label", name)
         if not isinstance(label, str) or not label or "/" in label or "@" in label:
             errors.add(
@@ -175,6 +203,7 @@ def _parse_scenario(
     q0 = table.get("q0")
     try:
         robot = robots.load(names["robot"])
+        JOINTS[names["robot"]] = robot.n
         # n + m entries of Y = [x; lam], m more with the relaxed variant's slacks
         data = robot.n + 3 + (3 if limits and "relax" in limits else 0)
         sizes = {"rate": data, "value": data, "state": robot.n}
@@ -189,7 +218,17 @@ def _parse_scenario(
             q0 = tuple(float(v) for v in q0)
         path = paths.load(names["path"], duration=max(settings["duration"], 1e-9), size=size,
                           origin=robot.position(np.array(q0) if q0 else robot.q0))  # fmt: skip
-        schemes.load(names["scheme"], robot, path, **gains, **limit_options(robot, limits))
+        options = limit_options(robot, limits)
+        taken = {"robot", "path", "limits", *options}  # the validator passes these itself
+        wrong = [(p, f"is not a gain: the scenario's `{_ELSEWHERE[p]}` sets it")
+                 for p in gains if p in taken]  # fmt: skip
+        given = {p: v for p, v in gains.items() if p not in taken}
+        wrong += schemes.REGISTRY.parameter_problems(names["scheme"], given, taken)
+        for param, message in wrong:
+            errors.add(f"{key}.gains.{param}", message)
+        if wrong:
+            return []
+        schemes.load(names["scheme"], robot, path, **gains, **options)
     except (ConfigError, TypeError, ValueError) as exc:
         errors.add(key, str(exc))
         return []
@@ -262,12 +301,12 @@ def parse(document: dict, source: str = "<matrix>") -> Matrix:
     if not isinstance(raw, list) or not all(isinstance(s, dict) for s in raw):
         errors.add("scenarios", "must be an array of tables ([[scenarios]])")
         raw = []
-    scenarios = [
-        s
-        for i, table in enumerate(raw)
-        for single, suffix in expand_scenario(errors, f"scenarios[{i}]", table)
-        for s in _parse_scenario(errors, i, single, defaults, suffix)
-    ]
+    scenarios, origin = [], {}  # origin: scenario id -> index of its table
+    for i, table in enumerate(raw):
+        for single, suffix in expand_scenario(errors, f"scenarios[{i}]", table):
+            for scenario in _parse_scenario(errors, i, single, defaults, suffix):
+                scenarios.append(scenario)
+                origin.setdefault(scenario.id, i)
     specs = _parse_solvers(errors, document)
     labels = {s.label for s in specs} | {s.label.split("@")[0] for s in specs}
     for i, table in enumerate(raw):
@@ -292,9 +331,43 @@ def parse(document: dict, source: str = "<matrix>") -> Matrix:
     if not isinstance(name, str):
         errors.add("name", "must be a string")
     errors.raise_if_any()
-    return Matrix(
+    matrix = Matrix(
         name, str(document.get("description", "")), source, tuple(scenarios), tuple(specs)
     )
+    _check_file_names(errors, matrix, origin)
+    errors.raise_if_any()
+    return matrix
+
+
+#: The longest file name a file system takes [bytes] (ext4, XFS, Btrfs, APFS, tmpfs).
+NAME_MAX = 255
+#: What the run directory adds to a shard's stem in its longest file name: the summary
+#: shard's suffix, and the temporary file it is written through (".NAME.XXXXXXXX.tmp",
+#: bench.store.atomic_write_bytes).
+_SHARD_SUFFIX = len(".summary.parquet") + len("..XXXXXXXX.tmp")
+
+
+def _check_file_names(errors: Errors, matrix: Matrix, origin: dict[str, int]) -> None:
+    """Record each scenario whose cells' shard files would have names longer than
+    :data:`NAME_MAX` bytes (a long name in a script of several bytes per character):
+    the run would fail at its first finished cell."""
+    worst: dict[int, tuple[int, str]] = {}
+    for cell in matrix.cells:
+        if len(cell.id[:80].encode()) + 11 + _SHARD_SUFFIX <= NAME_MAX:
+            continue  # the stem is at most 80 characters of the id and a digest: no need to look
+        from bench.store import shard_name
+
+        size = len(shard_name(cell.id).encode()) + _SHARD_SUFFIX
+        i = origin[cell.scenario.id]
+        if size > NAME_MAX and size > worst.get(i, (0, ""))[0]:
+            worst[i] = (size, cell.id)
+    for i, (size, cell_id) in sorted(worst.items()):
+        errors.add(
+            f"scenarios[{i}].name",
+            f"makes shard file names of {size} bytes (cell {cell_id[:24]!r}...), longer than "
+            f"the {NAME_MAX} bytes a file system takes: use a shorter name, or fewer "
+            "characters outside ASCII",
+        )
 
 
 def load(name_or_path: str | Path) -> Matrix:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from bench.config_errors import Errors, check_keys, number
+from bench.config_errors import Errors, check_keys, number, suggest
 from bench.matrix import LIMIT_ARRAYS, LIMIT_KEYS, LIMIT_SCALES
 from problems import noise as noise_registry
 from problems.errors import ConfigError
@@ -29,10 +29,14 @@ def parse_noises(
     for j, table in enumerate(raw):
         where = f"{key}[{j}]"
         check_keys(errors, where, table, _NOISE_KEYS)
-        kind = table.get("kind")
+        kind, kinds = table.get("kind"), noise_registry.names()
         if not isinstance(kind, str):
+            errors.add(f"{where}.kind", f"is required; valid kinds: {', '.join(kinds)}")
+            continue
+        if kind not in kinds:
             errors.add(
-                f"{where}.kind", f"is required; valid kinds: {', '.join(noise_registry.names())}"
+                f"{where}.kind",
+                f"unknown noise {kind!r}{suggest(kind, kinds)}; valid kinds: {', '.join(kinds)}",
             )
             continue
         scale = table.get("scale")
@@ -40,7 +44,14 @@ def parse_noises(
             scale = number(errors, f"{where}.scale", scale, float)
             if scale is None:
                 continue
-        channel = table.get("channel", "rate")
+        channel, channels = table.get("channel", "rate"), noise_registry.CHANNELS
+        if channel not in channels:
+            errors.add(
+                f"{where}.channel",
+                f"unknown channel {channel!r}{suggest(str(channel), channels)}; "
+                f"valid channels: {', '.join(channels)}",
+            )
+            continue
         try:
             made = noise_registry.load(
                 kind, scale=scale, channel=channel, vector=table.get("vector")

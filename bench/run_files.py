@@ -13,9 +13,13 @@ directory: a symbolic link among the run's folders is refused (:func:`refuse_lin
 from __future__ import annotations
 
 import os
+import re
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.parquet as pq
 
 from problems.errors import ConfigError
 
@@ -24,6 +28,21 @@ MANIFEST = ".ndqp-files"
 RUN_FOLDERS = ("shards", "figures", "perf")
 #: Files of the directory's own bookkeeping, never results.
 _OWN = {MANIFEST, ".ndqp.lock"}
+
+
+_SHARD = re.compile(r"^.+-[0-9a-f]{10}\.(steps|summary)\.parquet$")
+
+
+def is_shard(path: Path, hash_key: bytes) -> bool:
+    """A shard of an ndqp run: named as :func:`bench.store.shard_name` names them and
+    tagged with a matrix hash (``hash_key`` in its Parquet metadata), or unreadable under
+    such a name."""
+    if not path.is_file() or not _SHARD.match(path.name):
+        return False
+    try:
+        return hash_key in (pq.read_schema(path).metadata or {})
+    except (pa.ArrowInvalid, OSError):
+        return True
 
 
 def refuse_links(directory: Path) -> None:

@@ -37,6 +37,11 @@ def hold(directory: str | Path, command: str) -> Iterator[None]:
     directory = Path(directory)
     if directory.exists() and not directory.is_dir():
         raise ConfigError(f"--out {directory}: is a file; give a directory")
+    if directory.is_symlink() and not directory.exists():
+        raise ConfigError(
+            f"--out {directory}: is a symbolic link to a missing folder ({os.readlink(directory)}); "
+            "create the folder or choose another directory"
+        )
     created = not directory.exists()
     lock_created = not (directory / LOCK).exists()
     try:

@@ -10,7 +10,7 @@ from typing import TextIO
 
 import pandas as pd
 
-from bench import executors, run_files, run_lock
+from bench import executors, run_files, run_lock, versions
 from bench import meta as run_meta
 from bench.estimate import cost_table, job_cost
 from bench.matrix import Matrix
@@ -61,14 +61,17 @@ def run(
     progress: TextIO | None = sys.stderr,
     overwrite: bool = False,
     connect_timeout: float = 10.0,
+    mixed_versions: bool = False,
 ) -> RunReport:
     """Run every unfinished cell of ``matrix`` into ``out`` and consolidate the tables.
 
     Raises
     ------
     ConfigError
-        If ``out`` may not be written (see :meth:`RunDirectory.open`) or the executor is
-        unknown or unreachable; nothing is written then.
+        If ``out`` may not be written (see :meth:`RunDirectory.open`), the executor is
+        unknown or unreachable, or a resume would mix the results of other code or
+        solvers (:func:`bench.versions.check_resume`; ``mixed_versions`` allows it);
+        nothing is written then.
     KeyboardInterrupt
         After keeping every finished cell; the caller says how to resume.
     """
@@ -82,14 +85,14 @@ def run(
     directory = RunDirectory(Path(out))
     with run_lock.hold(directory.path, "run"), run_files.tracking(directory.path):
         return _run_locked(matrix, directory, executor, jobs, scheduler, resume, progress,
-                           overwrite, connect_timeout, session_started)  # fmt: skip
+                           overwrite, connect_timeout, session_started, mixed_versions)  # fmt: skip
 
 
 def _run_locked(matrix, directory, executor, jobs, scheduler, resume, progress, overwrite,
-                connect_timeout, session_started) -> RunReport:  # fmt: skip
+                connect_timeout, session_started, mixed_versions) -> RunReport:  # fmt: skip
     """:func:`run` with the directory's lock held."""
     matrix_hash = matrix.hash
-    done = directory.open(matrix_hash, matrix.name, resume, overwrite)
+    done = directory.open(matrix_hash, matrix.name, resume, overwrite, matrix)
     report = RunReport(directory.path, skipped=sorted(done), set_aside=directory.set_aside)
     # Longest first (by steps): the last jobs to finish are then short ones, which keeps
     # the workers busy until the end.
@@ -119,7 +122,10 @@ def _run_locked(matrix, directory, executor, jobs, scheduler, resume, progress, 
     with executors.executor(executor, jobs, scheduler, connect_timeout) as submit_all:
         # Collected before --overwrite clears the directory: clearing a run committed in
         # the repository would make the source tree look modified ("-dirty").
-        meta = (directory.read_meta() if done else None) or run_meta.collect(matrix, executor, jobs)
+        fresh = run_meta.collect(matrix, executor, jobs)
+        meta = (directory.read_meta() if done else None) or fresh
+        if meta is not fresh:
+            versions.check_resume(directory.path, meta, fresh, mixed_versions)
         if overwrite:
             directory.clear()
         meta.update(executor=executor, jobs=jobs, complete=False, resumed=bool(done), finished=None)

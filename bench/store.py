@@ -18,7 +18,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import re
 import tempfile
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -28,6 +27,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from bench import run_files, run_lock, schema
+from bench.matrix import hash_difference
 from problems.errors import ConfigError
 
 META = "meta.json"
@@ -237,11 +237,13 @@ class RunDirectory:
                        "perf/perf.md", "perf/scaling_*.csv", "perf/scaling_dof.png")  # fmt: skip
 
     def open(
-        self, matrix_hash: str, matrix_name: str, resume: bool, overwrite: bool = False
-    ) -> set[str]:
+        self, matrix_hash: str, matrix_name: str, resume: bool, overwrite: bool = False,
+        matrix=None,
+    ) -> set[str]:  # fmt: skip
         """Check that the run may write here; return the ids of finished cells.
 
-        With ``overwrite`` a previous run here counts as absent; the caller removes its
+        ``matrix`` (the :class:`bench.matrix.Matrix`) lets a mismatch name the fields
+        that differ. With ``overwrite`` a previous run here counts as absent; the caller removes its
         files with :meth:`clear` once the new run can start. A directory that holds no
         ndqp run is never cleared.
 
@@ -267,10 +269,14 @@ class RunDirectory:
                 )
             return set()
         if meta.get("matrix_hash") != matrix_hash:
+            differs = hash_difference(meta.get("matrix"), matrix) if matrix is not None else []
+            more = f" and {len(differs) - 4} more" if len(differs) > 4 else ""
+            detail = f"; they differ in: {'; '.join(differs[:4])}{more}" if differs else ""
             raise ConfigError(
                 f"--out {self.path}: holds a run of matrix {meta.get('matrix_name')!r} "
                 f"(hash {meta.get('matrix_hash')}), not of {matrix_name!r} with these settings "
-                f"(hash {matrix_hash}); runs are never mixed: choose another --out, or replace it with --overwrite"
+                f"(hash {matrix_hash}){detail}; runs are never mixed: choose another --out, or "
+                "replace it with --overwrite"
             )
         if not resume:
             raise ConfigError(
@@ -285,7 +291,7 @@ class RunDirectory:
         through a symbolic link. Returns the removed relative paths."""
         if self.read_meta() is None:
             return []
-        removed = run_files.remove_written(self.path, _is_shard)
+        removed = run_files.remove_written(self.path, lambda p: run_files.is_shard(p, _HASH_KEY))
         legacy = [self.path / name for name in self.RUN_FILES]
         legacy += [p for pattern in self.LEGACY_PATTERNS for p in self.path.glob(pattern)]
         for path in legacy:
@@ -354,18 +360,6 @@ class RunDirectory:
 _DAMAGED = "move it away or choose another directory (--overwrite replaces the run)"
 #: Where resume moves shards it cannot use (another run's, damaged, half written).
 SET_ASIDE = "set-aside"
-_SHARD = re.compile(r"^.+-[0-9a-f]{10}\.(steps|summary)\.parquet$")
-
-
-def _is_shard(path: Path) -> bool:
-    """A shard of an ndqp run (named as :func:`shard_name` names them and tagged with a
-    matrix hash, or unreadable under such a name)."""
-    if not path.is_file() or not _SHARD.match(path.name):
-        return False
-    try:
-        return _HASH_KEY in (pq.read_schema(path).metadata or {})
-    except (pa.ArrowInvalid, OSError):
-        return True
 
 
 def _empty(columns: tuple[schema.Column, ...]) -> pd.DataFrame:

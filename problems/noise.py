@@ -32,7 +32,7 @@ import numba
 import numpy as np
 
 from problems.errors import ConfigError
-from problems.registry import Registry
+from problems.registry import Registry, suggestion
 from problems.step import QPStep
 
 CHANNELS = ("rate", "value", "state")
@@ -247,7 +247,8 @@ def _factory(kind: str):
         if channel not in CHANNELS:
             valid = ", ".join(CHANNELS)
             raise ConfigError(
-                f"noise {kind!r}: unknown channel {channel!r}; valid channels: {valid}"
+                f"noise {kind!r}: unknown channel {channel!r}{suggestion(str(channel), CHANNELS)}; "
+                f"valid channels: {valid}"
             )
         duration = float(duration)
         if not np.isfinite(duration) or duration <= 0:

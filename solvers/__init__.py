@@ -17,7 +17,8 @@ from dataclasses import dataclass
 from typing import Any
 
 from problems.errors import ConfigError
-from problems.registry import unknown_keyword
+from problems.registry import parameter_problems as registry_problems
+from problems.registry import suggestion, type_problems, unknown_keyword, with_suggestion
 from solvers.base import KINDS, STATUSES, Result, Solver, package_version
 from solvers.bounded_neural import IERNNNCP, LVIPDNN, ZRNNNCP
 from solvers.exact import ExactKKT
@@ -34,6 +35,7 @@ __all__ = [
     "info",
     "load",
     "names",
+    "parameter_problems",
     "register",
 ]
 
@@ -220,8 +222,29 @@ def info(name: str | None = None) -> list[SolverInfo]:
 
 def _row(name: str) -> SolverInfo:
     if name not in _INFO:
-        raise ConfigError(f"unknown solver {name!r}; valid names: {', '.join(names())}")
+        valid = names()
+        raise ConfigError(
+            f"unknown solver {name!r}{suggestion(str(name), valid)}; valid names: {', '.join(valid)}"
+        )
     return _INFO[name]
+
+
+def _declaring(name: str) -> Callable[..., Solver]:
+    """What declares a solver's parameters: its factory, or for the qpsolvers entries
+    (a closure that fixes the backend) the class they build."""
+    return _QpsolversCold if name.startswith("qpsolvers:") else _FACTORIES[name]
+
+
+def parameter_problems(name: str, params: dict[str, Any]) -> list[tuple[str, str]]:
+    """(parameter, message) for each of ``params`` the solver would refuse before it
+    could check the value itself: a name it does not take (with a "did you mean"), or a
+    value whose type is not the one it declares (a string or a boolean where a number is
+    meant, ...; see :func:`problems.registry.parameter_problems`); [] for a solver that
+    is unknown or not installed here (:func:`load` says why)."""
+    if name not in _FACTORIES:
+        return []
+    taken = ("backend",) if name.startswith("qpsolvers:") else ()
+    return registry_problems(f"solver {name!r}", _declaring(name), params, taken)
 
 
 def load(name: str, **params: Any) -> Solver:
@@ -243,13 +266,20 @@ def load(name: str, **params: Any) -> Solver:
         raise ConfigError(
             f"solver {name!r} is not installed here ({row.missing}); install it with: {extra}"
         )
-    factory = _FACTORIES[name]
+    wrong = type_problems(_declaring(name), params)
+    if wrong:
+        raise ConfigError("; ".join(f"solver {name!r}: {key} {message}" for key, message in wrong))
     try:
-        return factory(**params)
+        return _FACTORIES[name](**params)
     except TypeError as exc:
-        inspectable = _QpsolversCold if name.startswith("qpsolvers:") else factory
-        message = unknown_keyword(f"solver {name!r}", inspectable, {"backend": 0}, exc)
+        message = unknown_keyword(f"solver {name!r}", _declaring(name), {"backend": 0}, exc)
         raise ConfigError(message or f"solver {name!r}: {exc}") from None
+    except ConfigError as exc:  # the constructors' own checks: suggest the close name
+        raise ConfigError(with_suggestion(str(exc))) from None
+
+
+#: The modules named in NDQP_PLUGINS that could not be imported: (module, reason).
+PLUGIN_ERRORS: list[tuple[str, str]] = []
 
 
 def _load_plugins() -> None:
@@ -259,10 +289,23 @@ def _load_plugins() -> None:
     for module in filter(None, (m.strip() for m in os.environ.get("NDQP_PLUGINS", "").split(","))):
         try:
             importlib.import_module(module)
-        except ImportError as exc:
-            raise ImportError(
-                f"NDQP_PLUGINS names {module!r}, which cannot be imported: {exc}"
-            ) from exc
+        except Exception as exc:  # recorded, not raised: a broken plugin must not break --help
+            PLUGIN_ERRORS.append((module, f"{type(exc).__name__}: {exc}"))
+
+
+def check_plugins() -> None:
+    """Raise if a module named in NDQP_PLUGINS could not be imported.
+
+    Raises
+    ------
+    ConfigError
+        One line per such module, with the reason.
+    """
+    if PLUGIN_ERRORS:
+        raise ConfigError("\n".join(
+            f"NDQP_PLUGINS names {module!r}, which cannot be imported ({reason}); fix the "
+            "module or leave it out of NDQP_PLUGINS" for module, reason in PLUGIN_ERRORS
+        ))  # fmt: skip
 
 
 _load_plugins()

@@ -161,3 +161,25 @@ def test_complete_only_when_the_tables_hold_every_cell(tmp_path, monkeypatch):
     meta = json.loads((tmp_path / "run" / "meta.json").read_text())
     assert not report.complete and not meta["complete"] and len(meta["lost_cells"]) == 1
     assert "missing" in report.lost[meta["lost_cells"][0]]
+
+
+def test_resume_with_other_versions_is_refused_unless_asked(tmp_path):
+    """A resume after a code or solver change says what changed and refuses to mix
+    the two versions' results; --mixed-versions resumes and records both."""
+    out = tmp_path / "run"
+    _run(out)
+    meta = json.loads((out / "meta.json").read_text())
+    meta["git_commit"] = "0123456789abcdef"
+    meta["solvers"]["exact"]["version"] = "0.0.1"
+    (out / "meta.json").write_text(json.dumps(meta))
+    (shard, *_) = sorted((out / "shards").glob("*.summary.parquet"))
+    shard.unlink()  # one cell to run again
+    with pytest.raises(
+        ConfigError, match=r"git_commit 0123456789abcdef \(now .*solver exact 0\.0\.1"
+    ):
+        _run(out, resume=True)
+    assert json.loads((out / "meta.json").read_text()) == meta  # nothing written
+    report = _run(out, resume=True, mixed_versions=True)
+    assert report.complete and len(report.ran) == 1
+    recorded = json.loads((out / "meta.json").read_text())
+    assert recorded["git_commit"] == "0123456789abcdef" and len(recorded["resumed_with"]) == 1

@@ -234,7 +234,7 @@ BAD = [
     ("lvi-pdnn", {"gamma": 0.0}, "gamma must be a number > 0, got 0.0"),
     ("lvi-pdnn", {"gamma": -1e3}, "gamma must be a number > 0, got -1000.0"),
     ("lvi-pdnn", {"gamma": float("inf")}, "gamma must be a number > 0, got inf"),
-    ("lvi-pdnn", {"gamma": True}, "gamma must be a number > 0, got True"),
+    ("lvi-pdnn", {"gamma": True}, "gamma must be a number, got bool True"),  # its declared type
     ("lvi-pdnn", {"dual_bound": 0.0}, "dual_bound must be a number > 0, got 0.0"),
     ("lvi-pdnn", {"substeps": 0}, "substeps must be an integer >= 1, got 0"),
     ("z-rnn-ncp", {"nu1": -1.0}, "nu1 must be a number > 0, got -1.0"),
@@ -243,8 +243,9 @@ BAD = [
     *[
         (name, {"eps": eps}, f"eps must be a number in (0, 1), got {eps!r}")
         for name in NCP
-        for eps in (0.0, 1.0, -1e-8, 2.0, "1e-8")
+        for eps in (0.0, 1.0, -1e-8, 2.0)
     ],
+    *[(name, {"eps": "1e-8"}, "eps must be a number, got str '1e-8'") for name in NCP],
     *[
         (name, {"integrator": "ode45"}, "unknown integrator 'ode45'; valid integrators: euler, rk4")
         for name in BOUNDED_NEURAL
