@@ -141,18 +141,22 @@ def run_command(matrix, out, jobs, executor, scheduler, connect_timeout, resume,
     guard(chosen, 1 if executor == "serial" else jobs, confirmed=yes,
           memory=float("nan") if remote else None)  # fmt: skip
     resume_hint = _resume_command(out)
+    from bench.interrupts import Terminated, handle_termination, ignore_interrupts
+
     try:
-        report = run_matrix.run(
-            chosen, out, executor=executor, jobs=jobs, scheduler=scheduler, resume=resume, overwrite=overwrite,
-            progress=None if quiet else sys.stderr, connect_timeout=connect_timeout,
-            mixed_versions=mixed_versions,
-        )  # fmt: skip
-    except KeyboardInterrupt:
+        with handle_termination():  # SIGTERM stops the run as Ctrl-C does
+            report = run_matrix.run(
+                chosen, out, executor=executor, jobs=jobs, scheduler=scheduler, resume=resume,
+                overwrite=overwrite, progress=None if quiet else sys.stderr,
+                connect_timeout=connect_timeout, mixed_versions=mixed_versions,
+            )  # fmt: skip
+    except (KeyboardInterrupt, Terminated) as stop:
+        ignore_interrupts()  # a further Ctrl-C while exiting would kill the interpreter by SIGINT
         click.echo(
             f"\nndqp: interrupted; finished cells are kept in {out}. Resume with:\n  {resume_hint}",
             err=True,
         )
-        sys.exit(130)
+        sys.exit(143 if isinstance(stop, Terminated) else 130)
     if report.set_aside:
         click.echo(
             f"ndqp: note: {len(report.set_aside)} shard files in {out}/shards could not be used "

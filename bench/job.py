@@ -5,6 +5,11 @@ solvers/ through the Solver interface only, and times nothing but the ``solve`` 
 (:func:`bench.interrupts.timed_solve`). Posing, noise, conversion (``prepare``) and
 metrics are outside the timer.
 
+The whole job runs inside one :class:`~bench.interrupts.HeldInterrupt`: Ctrl-C and SIGTERM
+reach it only where it polls (between two steps), so that whatever a solver's ``reset``,
+``prepare`` or ``solve`` raises, SystemExit and KeyboardInterrupt included, is that
+solver's failure, recorded as a ``failed`` step with the message, and the job goes on.
+
 * lockstep: a noise-free reference rollout driven by the exact solution gives the
   robot states; each step is posed once, the noise applied once, and that same object
   goes to every solver in turn. Accuracy is measured against the noise-free step.
@@ -21,7 +26,13 @@ import numpy as np
 
 import solvers as solver_registry
 from bench.assembly import Problem, build, noise_samples, pose
-from bench.interrupts import HeldInterrupt, cell_timed_out, cell_timeout_result, timed_solve
+from bench.interrupts import (
+    HeldInterrupt,
+    cell_timed_out,
+    cell_timeout_result,
+    reset_failure,
+    timed_solve,
+)
 from bench.matrix import Cell, Job, Scenario, SolverSpec
 from bench.recording import CellOutput, Recorder, cell_keys
 from problems.errors import SingularStepError
@@ -36,27 +47,29 @@ def _new_solver(spec: SolverSpec):
     return solver_registry.load(spec.name, **spec.params)
 
 
-def _warm_up(spec: SolverSpec, problem: Problem, scenario: Scenario) -> None:
-    """Unrecorded solves on a throwaway instance (imports, caches, allocations)."""
+def _warm_up(spec: SolverSpec, problem: Problem, scenario: Scenario, held: HeldInterrupt) -> None:
+    """Unrecorded solves on a throwaway instance (imports, caches, allocations). A solver
+    that fails here fails again in the recorded run, which reports it; there is no step
+    alarm here, so that a slow first solve (a compilation) is not cut short."""
     if scenario.warmup_steps == 0:
         return
     solver = _new_solver(spec)
     n = problem.robot.n
     q, dq = problem.q0.copy(), np.zeros(n)
     _, first = pose(problem, 0.0, q, dq, np.zeros(n))
-    solver.reset(first, y0=spec.y0)
-    with HeldInterrupt() as held:
-        for k in range(min(scenario.warmup_steps, scenario.steps)):
-            _, step = pose(problem, k * scenario.period, q, dq, np.zeros(n))
-            solver.solve(step, scenario.period, solver.prepare(step))
-            held.poll()
+    if reset_failure(solver, first, spec.y0) is not None:
+        return
+    for k in range(min(scenario.warmup_steps, scenario.steps)):
+        held.poll()
+        _, step = pose(problem, k * scenario.period, q, dq, np.zeros(n))
+        timed_solve(solver, step, scenario.period)
 
 
-def _closed_loop(job: Job) -> list[CellOutput]:
+def _closed_loop(job: Job, held: HeldInterrupt) -> list[CellOutput]:
     scenario = job.scenario
     (spec,) = job.solvers
     problem = build(scenario)
-    _warm_up(spec, problem, scenario)
+    _warm_up(spec, problem, scenario, held)
     cell = Cell(scenario, spec)
     solver = _new_solver(spec)
     recorder = Recorder(cell, _keys(cell, problem, solver))
@@ -66,30 +79,29 @@ def _closed_loop(job: Job) -> list[CellOutput]:
     ddq = np.zeros(robot.n)
     clean_steps, qs, dqs, ddqs = [], [], [], []
     deltas = noise_samples(problem, scenario)
-    with HeldInterrupt() as held:
-        for k in range(scenario.steps):
-            held.poll()
-            t = k * h
-            delta = None if deltas is None else deltas[k]
-            clean, noisy = pose(problem, t, q, dq, ddq if acceleration_level else None, delta)
-            if k == 0:
-                solver.reset(noisy, y0=spec.y0)
-            if cell_timed_out(scenario, recorder.wall_start):
-                result, elapsed = cell_timeout_result(noisy, scenario), np.nan
-            else:
-                result, elapsed = timed_solve(solver, noisy, h, scenario.step_timeout)
-            recorder.add(result, elapsed)
-            clean_steps.append(clean)
-            qs.append(q)
-            dqs.append(dq)
-            if not result.ok:
-                # The robot cannot be driven without a solution: the cell ends here.
-                ddqs.append(np.full(robot.n, np.nan))
-                break
-            q_next, dq_next = scheme.advance(q, dq, result.x, h)
-            ddq = (dq_next - dq) / h
-            ddqs.append(ddq)
-            q, dq = q_next, dq_next
+    for k in range(scenario.steps):
+        held.poll()
+        t = k * h
+        delta = None if deltas is None else deltas[k]
+        clean, noisy = pose(problem, t, q, dq, ddq if acceleration_level else None, delta)
+        if k == 0 and (failed := reset_failure(solver, noisy, spec.y0)) is not None:
+            result, elapsed = failed, np.nan
+        elif cell_timed_out(scenario, recorder.wall_start):
+            result, elapsed = cell_timeout_result(noisy, scenario), np.nan
+        else:
+            result, elapsed = timed_solve(solver, noisy, h, scenario.step_timeout)
+        recorder.add(result, elapsed)
+        clean_steps.append(clean)
+        qs.append(q)
+        dqs.append(dq)
+        if not result.ok:
+            # The robot cannot be driven without a solution: the cell ends here.
+            ddqs.append(np.full(robot.n, np.nan))
+            break
+        q_next, dq_next = scheme.advance(q, dq, result.x, h)
+        ddq = (dq_next - dq) / h
+        ddqs.append(ddq)
+        q, dq = q_next, dq_next
     count = len(qs)
     times = np.arange(count) * h
     error = robot.positions(np.array(qs)) - scheme.path.positions(times)
@@ -110,13 +122,13 @@ def _limit_violations(robot, qs: np.ndarray, dqs: np.ndarray) -> dict[str, np.nd
     return {"q_violation": limits.violation(qs), "dq_violation": limits.speed_violation(dqs)}
 
 
-def _lockstep(job: Job) -> list[CellOutput]:
+def _lockstep(job: Job, held: HeldInterrupt) -> list[CellOutput]:
     """The reference rollout first (posing every step once, noise applied once), then
     each solver over all of its steps, then the metrics of each cell in one batch."""
     scenario = job.scenario
     problem = build(scenario)
     for spec in job.solvers:
-        _warm_up(spec, problem, scenario)
+        _warm_up(spec, problem, scenario, held)
     robot, scheme, h = problem.robot, problem.scheme, scenario.period
     started = time.perf_counter()
     q, dq = problem.q0.copy(), np.zeros(robot.n)
@@ -124,6 +136,7 @@ def _lockstep(job: Job) -> list[CellOutput]:
     measured = signal.perturbs_state
     clean_steps, noisy_steps, x_star, qs, dqs, ddqs = [], [], [], [], [], []
     for k in range(scenario.steps):
+        held.poll()
         # The reference rollout is driven by the exact solution of the noise-free step.
         if measured:  # the state noise changes the posed data: posed step by step
             clean, noisy = pose(problem, k * h, q, dq, None)
@@ -157,8 +170,10 @@ def _lockstep(job: Job) -> list[CellOutput]:
         solver = _new_solver(spec)
         cell = Cell(scenario, spec)
         recorder = Recorder(cell, _keys(cell, problem, solver))
-        solver.reset(noisy_steps[0], y0=spec.y0)
-        with HeldInterrupt() as held:
+        failed = reset_failure(solver, noisy_steps[0], spec.y0)
+        if failed is not None:  # a solver that could not start: the cell ends there
+            recorder.add(failed, np.nan)
+        else:
             for noisy in noisy_steps:
                 held.poll()
                 if cell_timed_out(scenario, recorder.wall_start):
@@ -170,7 +185,11 @@ def _lockstep(job: Job) -> list[CellOutput]:
 
 
 def run_job(job: Job) -> list[CellOutput]:
-    """Run a job and return one CellOutput per cell (the caller writes the shards)."""
-    if job.scenario.mode == "lockstep":
-        return _lockstep(job)
-    return _closed_loop(job)
+    """Run a job and return one CellOutput per cell (the caller writes the shards).
+
+    Raises KeyboardInterrupt (or :class:`bench.interrupts.Terminated`) only for a real
+    signal, between two steps."""
+    with HeldInterrupt() as held:
+        if job.scenario.mode == "lockstep":
+            return _lockstep(job, held)
+        return _closed_loop(job, held)

@@ -54,8 +54,10 @@ class Settings(_Strict):
     record_every: int = Field(10, ge=1, description="keep every k-th step in steps.parquet")
     seed: int = Field(0, ge=0, description="seed of the random noises")
     warmup_steps: int = Field(20, ge=0, description="untimed solves before the timed ones")
-    step_timeout: Number = Field(0.0, ge=0, description="limit of one solve [s], 0: none")
-    cell_timeout: Number = Field(0.0, ge=0, description="limit of one cell [s], 0: none")
+    step_timeout: Number = Field(
+        0.0, ge=0, le=1e6, description="limit of one prepare + solve [s], 0: none"
+    )
+    cell_timeout: Number = Field(0.0, ge=0, le=1e6, description="limit of one cell [s], 0: none")
 
 
 class Noise(_Strict):

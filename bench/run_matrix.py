@@ -13,6 +13,7 @@ import pandas as pd
 from bench import executors, run_files, run_lock, versions
 from bench import meta as run_meta
 from bench.estimate import cost_table, job_cost
+from bench.interrupts import Terminated
 from bench.matrix import Matrix
 from bench.progress import Progress
 from bench.store import RunDirectory
@@ -72,8 +73,10 @@ def run(
         unknown or unreachable, or a resume would mix the results of other code or
         solvers (:func:`bench.versions.check_resume`; ``mixed_versions`` allows it);
         nothing is written then.
-    KeyboardInterrupt
-        After keeping every finished cell; the caller says how to resume.
+    KeyboardInterrupt, bench.interrupts.Terminated
+        On Ctrl-C or SIGTERM (the caller installs :func:`bench.interrupts.handle_termination`),
+        after keeping every finished cell and updating meta.json; the caller says how to
+        resume.
     """
     session_started = time.perf_counter()
     if executor not in executors.EXECUTORS:
@@ -134,16 +137,21 @@ def _run_locked(matrix, directory, executor, jobs, scheduler, resume, progress, 
         directory.write_meta(meta)
         try:
             lost_jobs = one_pass(submit_all, pending)
-        except KeyboardInterrupt:
+        except (KeyboardInterrupt, Terminated):
             meta.update(elapsed_s=earlier_s + time.perf_counter() - session_started)
             directory.write_meta(meta)
             raise
     # A dead worker breaks its whole pool, losing the jobs in flight beside it: each lost
     # job gets one more try in a fresh pool of its own, so that a job that kills its
     # worker again loses only itself.
-    for job in lost_jobs:
-        with executors.executor(executor, 1, scheduler, connect_timeout) as submit_all:
-            one_pass(submit_all, [job])
+    try:
+        for job in lost_jobs:
+            with executors.executor(executor, 1, scheduler, connect_timeout) as submit_all:
+                one_pass(submit_all, [job])
+    except (KeyboardInterrupt, Terminated):
+        meta.update(elapsed_s=earlier_s + time.perf_counter() - session_started)
+        directory.write_meta(meta)
+        raise
     report.steps, report.summary = directory.consolidate(matrix_hash)
     # Complete: the consolidated rows are the matrix's cells, no more and no fewer.
     missing = {c.id for c in matrix.cells} - set(report.summary["cell"])

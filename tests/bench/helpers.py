@@ -74,3 +74,42 @@ params = { nu1 = [10.0, 100.0, 1000.0] }
 name = "exact"
 """
 CELLS = 2 * 5 * (3 + 1)
+
+
+def signals_default_in_child() -> None:
+    """``preexec_fn`` of a child process that must react to Ctrl-C and SIGTERM as a
+    command started from a shell does, whatever this process inherited (see
+    :func:`sigint_default_in_child`)."""
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, signal.SIG_DFL)
+
+
+def descendants(pid: int) -> list[int]:
+    """The pids of every process below ``pid`` (workers, the resource tracker)."""
+    import psutil
+
+    try:
+        return [child.pid for child in psutil.Process(pid).children(recursive=True)]
+    except psutil.NoSuchProcess:
+        return []
+
+
+def still_running(pids, grace: float = 2.0) -> list[int]:
+    """Those of ``pids`` still running after up to ``grace`` seconds (a zombie, dead but
+    not yet reaped by whoever inherited it, is not running)."""
+    import time
+
+    import psutil
+
+    def running(pid: int) -> bool:
+        try:
+            return psutil.Process(pid).status() != psutil.STATUS_ZOMBIE
+        except psutil.NoSuchProcess:
+            return False
+
+    deadline = time.monotonic() + grace
+    while True:
+        left = [pid for pid in pids if running(pid)]
+        if not left or time.monotonic() > deadline:
+            return left
+        time.sleep(0.05)

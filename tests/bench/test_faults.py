@@ -1,5 +1,7 @@
 """Faults during a run: failing, hanging and killing solvers, singular steps, a full
-disk, Ctrl-C. Each is recorded as data (or a clear error); the other cells go on."""
+disk, Ctrl-C; and a solver's failures outside its solve call (reset, prepare, sys.exit,
+a KeyboardInterrupt of its own, a result of the wrong type). Each is recorded as data
+(or a clear error); the other cells go on. Signals from outside: test_signals.py."""
 
 from __future__ import annotations
 
@@ -76,6 +78,78 @@ def test_a_hanging_solver_times_out(tmp_path):
     assert rows["test:hang/closed-loop"]["status"] == "timeout"
     assert "step_timeout = 0.2 s" in rows["test:hang/closed-loop"]["message"]
     assert rows["test:hang/lockstep"]["status"] == "timeout"
+    assert rows["exact/closed-loop"]["status"] == "ok"
+
+
+#: The solvers failing outside their solve call: the message of their failed cells, and
+#: the steps of each cell (closed-loop, lockstep) in a 21-step task failing from t = 0.01 s
+#: (a failed reset ends a cell at its first step; a lockstep cell goes on past a failure).
+OUTSIDE_SOLVE = {
+    "test:exit": ("solve() raised SystemExit: 3", 11, 21),
+    "test:exit-reset": ("reset() raised SystemExit: 3", 1, 1),
+    "test:exit-prepare": ("prepare() raised SystemExit: 3", 11, 21),
+    "test:interrupt": ("solve() raised KeyboardInterrupt", 11, 21),
+    "test:reset": ("reset() raised RuntimeError: reset exploded", 1, 1),
+    "test:prepare": ("prepare() raised RuntimeError: prepare exploded", 11, 21),
+    "test:type": ("test:type: solve() returned tuple, not a solvers.base.Result", 1, 21),
+}
+
+
+def check_outside_solve(report, names) -> None:
+    """Each of ``names`` (OUTSIDE_SOLVE) failed with its message, exact did not."""
+    assert report.complete and not report.lost
+    rows = by_cell(report.summary)
+    for name in names:
+        message, *steps = OUTSIDE_SOLVE[name]
+        for mode, count in zip(("closed-loop", "lockstep"), steps, strict=True):
+            row = rows[f"{name}/{mode}"]
+            assert row["status"] == "failed" and message in row["message"], (name, mode)
+            assert row["steps"] == count, (name, mode)
+    assert rows["exact/closed-loop"]["status"] == rows["exact/lockstep"]["status"] == "ok"
+    steps = store.load_steps(report.directory, store.RunDirectory(report.directory).read_meta())
+    failed = steps[steps["status"] == "failed"]
+    # no solve time where solve did not run
+    assert failed["solve_s"][failed["message"].str.startswith(("reset", "prepare"))].isna().all()
+
+
+@pytest.mark.parametrize("name", sorted(OUTSIDE_SOLVE))
+def test_a_failure_outside_solve_is_the_cells_own(tmp_path, name):
+    """Before: sys.exit ended the run, a KeyboardInterrupt was taken for the user's, and
+    the others lost their job for good (--resume lost it again)."""
+    faults = matrix.parse(document([name, "exact"], duration=0.02, record_every=5))
+    report = run_matrix.run(faults, tmp_path / "run", executor="serial", progress=None)
+    check_outside_solve(report, [name])
+    resumed = run_matrix.run(
+        faults, tmp_path / "run", executor="serial", resume=True, progress=None
+    )
+    assert resumed.complete and not resumed.ran and len(resumed.skipped) == len(faults.cells)
+
+
+def test_failures_outside_solve_in_workers_are_the_cells_own(tmp_path, monkeypatch):
+    """Before: a worker's sys.exit ended the whole run silently (exit status 3), its
+    KeyboardInterrupt was reported as the user's."""
+    monkeypatch.setenv("NDQP_PLUGINS", "tests.bench.faulty")  # for the spawned workers
+    monkeypatch.chdir(ROOT)
+    faults = matrix.parse(document([*OUTSIDE_SOLVE, "exact"], duration=0.02, record_every=5))
+    report = run_matrix.run(faults, tmp_path / "run", executor="process", jobs=2, progress=None)
+    check_outside_solve(report, OUTSIDE_SOLVE)
+    resumed = run_matrix.run(
+        faults, tmp_path / "run", executor="process", jobs=2, resume=True, progress=None
+    )
+    assert resumed.complete and not resumed.ran and len(resumed.skipped) == len(faults.cells)
+
+
+def test_a_hanging_prepare_times_out(tmp_path):
+    """step_timeout covers prepare too (before: only solve, 5 s a step here)."""
+    doc = document(["test:hang-prepare", "exact"], step_timeout=0.2, cell_timeout=1.0)
+    start = time.perf_counter()
+    report = run_matrix.run(matrix.parse(doc), tmp_path / "run", executor="serial", progress=None)
+    assert time.perf_counter() - start < 5
+    rows = by_cell(report.summary)
+    for mode in ("closed-loop", "lockstep"):
+        row = rows[f"test:hang-prepare/{mode}"]
+        assert row["status"] == "timeout", mode
+        assert "prepare() ran past step_timeout = 0.2 s" in row["message"]
     assert rows["exact/closed-loop"]["status"] == "ok"
 
 
