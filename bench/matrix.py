@@ -11,7 +11,7 @@ A matrix file::
     record_every = 10          # keep every 10th step in steps.parquet
     seed = 0                   # seed of the random noises
     warmup_steps = 20          # unrecorded solves before each cell
-    step_timeout = 0.0         # a solve longer than this [s] is a "timeout" (0: no limit)
+    step_timeout = 0.0         # a prepare + solve longer than this [s] is a "timeout" (0: none)
     cell_timeout = 0.0         # a cell longer than this [s] stops as "timeout" (0: no limit)
 
     [[scenarios]]
@@ -288,7 +288,10 @@ class Matrix:
 
     @property
     def hash(self) -> str:
-        text = json.dumps(self.to_dict(), sort_keys=True, default=str)
+        """What identifies the cells' results: the resolved matrix but its description
+        (rewording it does not make a run another run)."""
+        covered = {k: v for k, v in self.to_dict().items() if k != "description"}
+        text = json.dumps(covered, sort_keys=True, default=str)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
     def select(

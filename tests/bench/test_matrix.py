@@ -242,3 +242,12 @@ def test_relaxed_limits_reach_the_scheme():
     problem = build(parsed.scenarios[0])
     assert problem.scheme.relax == 1e4 and problem.scheme.params()["relax"] == 1e4
     assert problem.scheme.n == problem.robot.n + 3
+
+
+def test_the_description_is_not_part_of_the_hash():
+    """Rewording a matrix's description keeps its runs resumable; any setting does not."""
+    document = tomllib.loads((matrix.MATRIX_DIR / "quick.toml").read_text())
+    reworded = {**document, "description": "the same cells, said otherwise"}
+    assert matrix.parse(reworded).hash == matrix.parse(document).hash
+    changed = {**document, "settings": {**document.get("settings", {}), "duration": 0.5}}
+    assert matrix.parse(changed).hash != matrix.parse(document).hash
