@@ -144,9 +144,16 @@ def _noise_label(steps: pd.DataFrame, cells: dict[str, str]) -> str:
     return f"{row['noise']} noise x{row['scale']:g} on the {row['channel']} channel"
 
 
+def timed_steps(steps: pd.DataFrame, scheme: str) -> pd.DataFrame:
+    """The recorded steps of ``scheme`` that ended ok: those the solve-time figures show
+    (none where every cell of the scheme stopped at its first step)."""
+    return steps[(steps["scheme"] == scheme) & (steps["status"] == "ok")]
+
+
 def solve_times(steps: pd.DataFrame, scheme: str, palette: dict, out: Path) -> Path:
-    """Box plot of per-step solve times per solver (all recorded steps of the scheme)."""
-    data = steps[(steps["scheme"] == scheme) & (steps["status"] == "ok")]
+    """Box plot of per-step solve times per solver (all recorded steps of the scheme that
+    ended ok; :func:`timed_steps` must hold some)."""
+    data = timed_steps(steps, scheme)
     labels = sorted(
         data["solver"].unique(), key=lambda s: data.loc[data["solver"] == s, "solve_s"].median()
     )
@@ -178,9 +185,10 @@ def accuracy_vs_time(
     ``bounded``: the labels of the neural solvers that respect bounds (their own marker;
     the other neural ones are then labelled as ignoring them). ``by_noise``: one row of
     panels per noise (none first), lockstep where the run has it. A cell that did not end
-    ok is drawn hollow, its status after its label.
+    ok is drawn hollow, its status after its label. Only the :func:`measured` cells are
+    drawn (the caller checks there are some).
     """
-    panels = _accuracy_panels(summary, by_noise)
+    panels = _accuracy_panels(measured(summary), by_noise)
     rows_n = max(r for r, _, _ in panels) + 1
     cols_n = max(c for _, c, _ in panels) + 1
     fig, axes = plt.subplots(rows_n, cols_n, figsize=(6.5 * cols_n, 4.8 * rows_n), squeeze=False)
@@ -289,6 +297,15 @@ def _overlap(a: tuple[float, float, float, float], b: tuple[float, float, float,
     return a[0] < b[0] + b[2] and b[0] < a[0] + a[2] and a[1] < b[1] + b[3] and b[1] < a[1] + a[3]
 
 
+def measured(summary: pd.DataFrame) -> pd.DataFrame:
+    """The cells the accuracy figures can place on their log axes: a positive median
+    solve time and a finite median x_err (a cell stopped at its first step, infeasible
+    there, has neither)."""
+    time = pd.to_numeric(summary["solve_us_median"], errors="coerce")
+    error = pd.to_numeric(summary["x_err_median"], errors="coerce")
+    return summary[(time > 0) & np.isfinite(time) & np.isfinite(error)]
+
+
 def representative(rows: pd.DataFrame) -> pd.DataFrame:
     """The cells of one problem of a scheme that best isolates the solvers: lockstep with
     the harmonic noise if present (on the rate channel first), else closed loop harmonic,
@@ -326,11 +343,13 @@ def error_norms(steps: pd.DataFrame, scheme: str, palette: dict, out: Path) -> P
             style = _LINE_STYLES[k % len(_LINE_STYLES)]
             ax.plot(line["t"], 1e3 * line["pos_err"], lw=1.0, color=palette[label], label=label, ls=style[0],
                     marker=style[1], markevery=((k % 7) / 49, 1 / 7), markersize=4)  # fmt: skip
-        ax.set_yscale("log")
         later = 1e3 * subset.loc[subset["t"] > 0, "pos_err"]
         if later.gt(0).any():  # the error is 0 at t = 0; scale the axis to the rest
+            ax.set_yscale("log")
             ax.set_ylim(bottom=later[later > 0].min() / 2)
-        plain_log_ticks(ax.yaxis)
+            plain_log_ticks(ax.yaxis)
+        # else no positive error after t = 0 (cells stopped at their first step): a
+        # log axis has nothing to show, the linear one shows the zeros
         title = "no noise" if kind == "none" else f"{kind} x{scale:g} ({channel})"
         title = f"{scenario}: {title}" if several else title
         ax.set(title=title, xlabel="t [s]", ylabel="||F(q) - R(t)|| [mm]")

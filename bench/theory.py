@@ -29,7 +29,11 @@ def growth_ratio(nu1: float, slope0: float, t: float) -> float:
 
 
 def check_prediction(predicted: float, measured: float, reference: float) -> tuple[float, bool]:
-    """Relative error (against the reference scale when the prediction is 0) and pass."""
+    """Relative error (against the reference scale when the prediction is 0) and pass;
+    with no scale at all (both 0) only an exact match passes."""
     scale = predicted if predicted > 0 else reference
-    error = abs(measured - predicted) / scale
+    if not scale > 0:  # a relative error needs a scale: 0 or inf, no division by 0
+        error = 0.0 if measured == predicted else float("inf")
+    else:
+        error = abs(measured - predicted) / scale
     return float(error), bool(error <= TOLERANCE)

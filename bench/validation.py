@@ -105,6 +105,8 @@ def robot_theory(summary: pd.DataFrame, steps: pd.DataFrame | None = None) -> li
             row["noise"], scale=row["scale"], channel=row["channel"], vector=vector
         )
         norm_c = float(np.linalg.norm(signal.sample(1.0, size)))
+        if norm_c == 0:  # a noise of scale 0: no steady state under noise to check
+            continue
         nu1, nu2 = float(params["nu1"]), float(params.get("nu2", np.nan))
         predicted = predicted_residual(
             design, row["noise"], norm_c, nu1, nu2, activation.slope0, duration
@@ -121,7 +123,9 @@ def robot_theory(summary: pd.DataFrame, steps: pd.DataFrame | None = None) -> li
                 int(np.argmin(np.abs(trace["t"].to_numpy() - duration / 2)))
             ]
             predicted = reference = growth_ratio(nu1, activation.slope0, duration)
-            measured, check = measured / float(at_half), "growth"
+            # no growth to measure from a zero (or unmeasured) residual at T/2
+            growth = measured / float(at_half) if float(at_half) > 0 else float("nan")
+            measured, check = growth, "growth"
         error, ok = check_prediction(predicted, measured, reference)
         rows.append(
             {

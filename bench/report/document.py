@@ -43,54 +43,59 @@ def main_cells(summary: pd.DataFrame) -> pd.DataFrame:
 
 def _figures(
     directory: Path, meta: dict, summary: pd.DataFrame, steps: pd.DataFrame
-) -> list[tuple[str, Path]]:
+) -> tuple[list[tuple[str, Path]], list[str]]:
+    """The figures of the main cells (title, path) and a sentence for each figure the
+    run's cells cannot give (every cell of a scheme stopped at its first step, say)."""
     out = directory / FIGURES
     palette = figures.colours(sorted(summary["solver"].unique()))
-    made = []
+    made, missing = [], []
     # Replicates would give the error-norm figure one panel per seed: it shows the
     # first seed of each scenario (the statistics over seeds have the rest).
     first = first_seed_cells(summary)
     several = first is not None
     if several:
         steps = steps[steps["cell"].isin(first)]
+    recorded = set(steps["cell"])
     for scheme in sorted(summary["scheme"].unique()):
+        words = figures.SCHEME_TITLES.get(scheme, scheme)
         closed = summary[(summary["scheme"] == scheme) & (summary["mode"] == "closed-loop")]
         chosen = headline_cells(closed, scheme) if len(closed) else closed
         cells = {
             title: chosen.loc[name, "cell"]
             for name, title in (("z-rnn", "Z-RNN"), ("ie-rnn", "IE-RNN"))
-            if name in chosen.index
+            if name in chosen.index and chosen.loc[name, "cell"] in recorded
         }
         if cells:
-            made.append(
-                (
-                    f"{figures.SCHEME_TITLES.get(scheme, scheme)}: the paper's panels",
-                    figures.paper_panels(
-                        steps, meta, scheme, cells, out / f"paper_panels_{scheme}.png"
-                    ),
-                )
-            )
-        if len(closed):
-            made.append(
-                (
-                    f"{figures.SCHEME_TITLES.get(scheme, scheme)}: error norm of every solver"
-                    + (" (the first seed of each scenario)" if several else ""),
-                    figures.error_norms(steps, scheme, palette, out / f"error_norm_{scheme}.png"),
-                )
-            )
-        made.append(
-            (
-                f"{figures.SCHEME_TITLES.get(scheme, scheme)}: solve time per step",
+            made.append((
+                f"{words}: the paper's panels",
+                figures.paper_panels(steps, meta, scheme, cells, out / f"paper_panels_{scheme}.png"),
+            ))  # fmt: skip
+        if len(closed) and closed["cell"].isin(recorded).any():
+            made.append((
+                f"{words}: error norm of every solver"
+                + (" (the first seed of each scenario)" if several else ""),
+                figures.error_norms(steps, scheme, palette, out / f"error_norm_{scheme}.png"),
+            ))  # fmt: skip
+        if len(figures.timed_steps(steps, scheme)):
+            made.append((
+                f"{words}: solve time per step",
                 figures.solve_times(steps, scheme, palette, out / f"solve_times_{scheme}.png"),
+            ))  # fmt: skip
+        else:  # every cell of the scheme stopped at its first step (or failed every one)
+            missing.append(
+                f"{words}: no solve-time figure, no recorded step of the scheme ended ok."
             )
-        )
-    made.append(
-        (
+    if len(figures.measured(summary)):
+        made.append((
             "Accuracy against solve time",
             figures.accuracy_vs_time(summary, palette, out / "accuracy_vs_time.png"),
+        ))  # fmt: skip
+    else:
+        missing.append(
+            "No accuracy figure: no cell has both a median solve time and a median x_err."
         )
-    )
-    return made + sweep_figures(summary, out) + limits_figures(out, summary, steps, palette)
+    made += sweep_figures(summary, out) + limits_figures(out, summary, steps, palette)
+    return made, missing
 
 
 def first_seed_cells(summary: pd.DataFrame) -> set[str] | None:
@@ -119,9 +124,11 @@ def render(
     figure_list: list[tuple[str, Path]],
     extra_sections: list[str] = (),
     every_cell: pd.DataFrame | None = None,
+    missing: list[str] = (),
 ) -> str:
     """report.md from the main cells ``summary`` (the metadata and the limitations take
-    ``every_cell``, validation cells included)."""
+    ``every_cell``, validation cells included); ``missing``: a sentence per figure the
+    run cannot give, listed after the figures."""
     every_cell = summary if every_cell is None else every_cell
     name = meta.get("matrix_name")
     lines = [
@@ -140,6 +147,8 @@ def render(
         lines += [
             "## Figures\n",
             *[f"### {title}\n\n![{title}]({FIGURES}/{path.name})\n" for title, path in figure_list],
+            *[f"- {sentence}" for sentence in missing],
+            *([""] if missing else []),
             ranking_section(summary),
             "",
         ]
@@ -177,12 +186,12 @@ def write_report(directory: str | Path) -> Path:
     if not len(summary):
         raise ConfigError(f"{directory}: the run has no finished cell to report")
     main = main_cells(summary)
-    figure_list = (
-        _figures(directory, meta, main, steps[steps["role"] == "main"]) if len(main) else []
+    figure_list, missing = (
+        _figures(directory, meta, main, steps[steps["role"] == "main"]) if len(main) else ([], [])
     )
     extra = [validation_section(summary, meta, validation.load(directory), steps), "",
              performance_section(directory, meta), ""]  # fmt: skip
-    text = render(directory, meta, main, figure_list, extra, every_cell=summary)
+    text = render(directory, meta, main, figure_list, extra, every_cell=summary, missing=missing)
     # Both pages made before either is written: a failure leaves the previous pair.
     page = render_html(directory, meta, text, figure_list, main, steps[steps["role"] == "main"])
     path = directory / REPORT

@@ -187,6 +187,7 @@ def accuracy_vs_time(summary: pd.DataFrame, palette: dict) -> go.Figure:
     """Median x err against median solve time, one point per solver, one panel per
     scheme (its representative problem, as the PNG), log axes; a cell that did not end
     ok is hollow, its status after its label."""
+    summary = figures.measured(summary)  # the PNG's points: those a log axis can place
     schemes = sorted(summary["scheme"].unique())
     panels = [figures.representative(summary[summary["scheme"] == s]) for s in schemes]
     titles = []

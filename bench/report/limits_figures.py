@@ -106,6 +106,14 @@ def infeasible_cells(summary: pd.DataFrame) -> pd.DataFrame:
     ]
 
 
+def idle_cells(summary: pd.DataFrame) -> pd.DataFrame:
+    """The bounded cells of the problems whose bounds never bind: neither binding nor
+    infeasible (a reference stopped at its first step, infeasible, measured no bound)."""
+    cells = limits_cells(summary)
+    other = set(active_problems(summary)["problem"]) | set(infeasible_cells(summary)["problem"])
+    return cells[~cells["problem"].isin(other)]
+
+
 def noise_label(row) -> str:
     """A cell's noise in words: "no noise", "harmonic x1.5 (rate)"."""
     if row["noise"] == "none":
@@ -192,11 +200,14 @@ def _count(rows: pd.DataFrame) -> str:
     return f"{int(rows['beats'].sum())}/{len(rows)}" if len(rows) else "–"
 
 
-def _shown_problem(summary: pd.DataFrame, scheme: str) -> str | None:
+def _shown_problem(summary: pd.DataFrame, scheme: str, recorded: set) -> str | None:
     """The closed-loop problem of ``scheme`` the time-series figures show: the first
-    compared one (noise free where the run has one), else the first whose bounds bind."""
+    compared one (noise free where the run has one), else the first whose bounds bind;
+    among the problems with ``recorded`` cells (the figures draw the first seed of a
+    group of replicates only)."""
     for cells in (compared_cells(summary), active_problems(summary)):
         closed = cells[(cells["scheme"] == scheme) & (cells["mode"] == "closed-loop")]
+        closed = closed[closed["cell"].isin(recorded)]
         if len(closed):
             quiet = closed[closed["noise"] == "none"]
             return str((quiet if len(quiet) else closed)["problem"].min())
@@ -245,13 +256,17 @@ def limits_figures(
     kinds = groups(active)
     bounded = {label for label, kind in kinds.items() if kind == NEURAL_BOUNDED}
     where = "feasible problems whose bounds bind" if len(compared) else "where the bounds bind"
-    made = [(
-        f"Limits: accuracy against solve time, {where}",
-        figures.accuracy_vs_time(compared if len(compared) else active, palette,
-                                 out / "limits_accuracy_vs_time.png", bounded=bounded, by_noise=True),
-    )]  # fmt: skip
+    made = []
+    if len(figures.measured(compared if len(compared) else active)):  # else no point to place
+        made.append((
+            f"Limits: accuracy against solve time, {where}",
+            figures.accuracy_vs_time(compared if len(compared) else active, palette,
+                                     out / "limits_accuracy_vs_time.png", bounded=bounded, by_noise=True),
+        ))  # fmt: skip
+    recorded = set(steps["cell"].unique())
     shown = {
-        scheme: _shown_problem(summary, scheme) for scheme in sorted(active["scheme"].unique())
+        scheme: _shown_problem(summary, scheme, recorded)
+        for scheme in sorted(active["scheme"].unique())
     }
     shown = {scheme: problem for scheme, problem in shown.items() if problem is not None}
     if shown:
@@ -261,7 +276,6 @@ def limits_figures(
             figures_limits.bound_violations(steps, panels, palette, out / "limits_violation_over_time.png",
                                      tolerance=RESPECTS, groups=kinds),
         ))  # fmt: skip
-    recorded = set(steps["cell"].unique())
     for scheme, problem in shown.items():
         rows = active[active["problem"] == problem]
         cells = _joint_rows(rows, kinds, recorded)

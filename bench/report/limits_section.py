@@ -28,6 +28,7 @@ from bench.report.limits_figures import (
     comparators,
     compared_cells,
     groups,
+    idle_cells,
     infeasible_cells,
     limits_cells,
     limits_figures,
@@ -157,16 +158,14 @@ def answer_text(summary: pd.DataFrame) -> str:
     kinds = groups(limits_cells(summary))
     neural = sorted(s for s, g in kinds.items() if g == NEURAL_BOUNDED)
     versus = comparators(cells, kinds)
-    scenarios = ", ".join(f"`{s}`" for s in sorted(cells["scenario"].unique())) or "none"
-    bounded = limits_cells(summary)
-    idle = bounded.loc[
-        ~bounded["problem"].isin(active_problems(summary)["problem"]), "problem"
-    ].nunique()
+    scenarios = ", ".join(f"`{s}`" for s in sorted(cells["scenario"].unique()))
+    scenarios = f"those of the scenarios {scenarios}" if scenarios else "none in this run"
+    idle = idle_cells(summary)["problem"].nunique()
     lines = [
         "### Does a neural solver beat warm OSQP or ProxQP?\n",
         "Definition: the compared problems are the bounded problems whose bounds bind (the "
         "reference's solution lies on a bound at some step) and whose reference ended ok (every "
-        f"step feasible); here those of the scenarios {scenarios}. Problems with an infeasible "
+        f"step feasible); here {scenarios}. Problems with an infeasible "
         f"step are treated separately below; {idle} bounded problems whose bounds never bind are "
         "left out (there the bounded solvers face equality-constrained QPs). On each compared "
         "problem (scenario x noise x mode), "
@@ -275,10 +274,14 @@ def _infeasible_text(summary: pd.DataFrame, kinds: dict[str, str]) -> str:
         "reference finds a step where no x satisfies J x = b inside the bounds (its cells stop "
         f"there, after a median of {fmt(reference.median())} steps). Conventional solvers: {reported} "
         f'of {len(conventional)} cells report "infeasible" ({at_step} at the reference\'s step; '
-        f"statuses {_statuses(conventional) or 'none'}). Neural solvers (respecting the bounds or "
-        f"not): {said} of {len(neural)} cells report it; they do not detect infeasibility and return "
-        f"an x regardless (statuses {_statuses(neural) or 'none'})."
+        f"statuses {_statuses(conventional) or 'none'})."
     )
+    if len(neural):
+        text += (f" Neural solvers (respecting the bounds or not): {said} of {len(neural)} cells "
+                 "report it; they do not detect infeasibility and return an x regardless "
+                 f"(statuses {_statuses(neural)}).")  # fmt: skip
+    else:
+        text += " No neural solver ran on these problems."
     if len(budget):
         text += (
             f" Fixed-budget iterations: {(budget['status'] == 'infeasible').sum()} of "
@@ -339,7 +342,8 @@ def _time_with_bounds(summary: pd.DataFrame) -> str:
     run has no binding problem]."""
     cells = limits_cells(summary)
     binding = active_problems(summary)
-    idle = cells[~cells["problem"].isin(binding["problem"]) & (cells["status"] == "ok")]
+    idle = idle_cells(summary)
+    idle = idle[idle["status"] == "ok"]
     free = summary[summary["limits"] == ""]
     if not len(binding):
         return ""

@@ -112,14 +112,17 @@ def headline(summary: pd.DataFrame) -> list[str]:
             ratio = z["pos_err_max"] / ie["pos_err_max"] if ie["pos_err_max"] > 0 else np.inf
             lines.append(
                 f"{title} ({z['robot']}, {z['path']}{_seed_words(z, closed)}), {noise}, closed loop: "
-                f"max position error {_named('Z-RNN', z)} {mm(z['pos_err_max'])} mm, "
-                f"{_named('IE-RNN', ie)} {mm(ie['pos_err_max'])} mm "
+                f"max position error {_named('Z-RNN', z)} {mm(z['pos_err_max'])} mm{_stopped(z)}, "
+                f"{_named('IE-RNN', ie)} {mm(ie['pos_err_max'])} mm{_stopped(ie)} "
                 f"(ratio {fmt(ratio)}); final {mm(z['pos_err_final'])} mm and {mm(ie['pos_err_final'])} mm."
             )
         if REFERENCE in by_solver.index:
             ref = by_solver.loc[REFERENCE]
             where = f"{title} ({ref['robot']}, {ref['path']}{_seed_words(ref, closed)})"
-            if ref["noise"] == "none" or ref["channel"] == "rate":
+            if ref["status"] != "ok":  # its errors cover the steps before it stopped only
+                lines.append(f"{where}, {_scenario_label(ref)}: the exact per-step solution "
+                             f"stopped after {ref['steps']} steps ({ref['status']}).")  # fmt: skip
+            elif ref["noise"] == "none" or ref["channel"] == "rate":
                 reach = (
                     " without noise"
                     if ref["noise"] == "none"
@@ -134,7 +137,10 @@ def headline(summary: pd.DataFrame) -> list[str]:
                              f"tracks to {mm(ref['pos_err_max'])} mm.")  # fmt: skip
     lines += _channel_lines(closed)
     ranked = ranking.rank(summary)
-    fastest = ranked.iloc[0]
+    fastest = ranked.iloc[0]  # the ranking puts the solvers with no time (NaN) last
+    if not np.isfinite(fastest["time_sgm_us"]):
+        lines.append("No solver has a timed step that ended ok in this run: no fastest solver.")
+        return lines
     others = ", ".join(
         f"{r['solver']} {fmt(r['time_ratio'])}x" for _, r in ranked.iloc[1:].iterrows()
     )
@@ -144,6 +150,12 @@ def headline(summary: pd.DataFrame) -> list[str]:
         + (f"; {others}." if others else " (the only solver).")
     )
     return lines
+
+
+def _stopped(row) -> str:
+    """ " (diverged after 42 steps)" for a cell that did not end ok (its errors cover
+    those steps only), else nothing."""
+    return "" if row["status"] == "ok" else f" ({row['status']} after {row['steps']} steps)"
 
 
 #: What each noise channel perturbs (docs/model.md section 7).

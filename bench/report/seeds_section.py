@@ -150,6 +150,8 @@ def sweep_figures(summary: pd.DataFrame, out: Path) -> list[tuple[str, Path]]:
         # finished cells only (a diverged cell's metrics cover part of the task)
         data = frame.assign(x=values).dropna(subset=["x"])
         data = data[data["status"] == "ok"]
+        if not len(data):  # every cell along it stopped early (infeasible at step 1, say)
+            continue
         others = [f"dim:{d}" for d in [*own, *params] if d != name]
         panels = sorted(data["base_scenario"].unique())
         cols = min(2, len(panels))

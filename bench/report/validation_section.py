@@ -193,13 +193,14 @@ def validation_section(
             ("order", "order"), ("message", lambda r: r["message"][:90] or "–"),
         ]))  # fmt: skip
     authors = (data or {}).get("authors_code", [])
+    used = {r["cell"] for r in [*sweep, *robot_rows, *(periods if shown_periods else [])]}
     if data is None and not any(p.strip() for p in parts[1:]):
-        # No validation computed and no validation cell: one line, no paper-specific heading.
+        # No validation computed and no check of a cell: one line, no paper-specific heading.
         parts.append(
             "\nNot computed for this run: `ndqp validate DIR` computes the theory checks and "
             "the comparison with the authors' simulation."
         )
-        return "\n".join(parts)
+        return "\n".join([*parts, *_unused(summary, used)])
     parts.append("\n### Against the authors' simulation\n")
     if authors:
         tolerances = paper.AUTHORS_ODE_TOLERANCES
@@ -234,12 +235,17 @@ def validation_section(
         parts.append(text + ".")
     else:
         parts.append("Not computed for this run: `ndqp validate DIR` computes it.")
-    used = {r["cell"] for r in [*sweep, *robot_rows, *(periods if shown_periods else [])]}
+    return "\n".join([*parts, *_unused(summary, used)])
+
+
+def _unused(summary: pd.DataFrame, used: set[str]) -> list[str]:
+    """The sentence listing the validation cells no check took (none: no sentence)."""
     unused = summary[(summary["role"] != "main") & ~summary["cell"].isin(used)]
-    if len(unused):
-        parts.append(
-            f"\n{len(unused)} validation cells fit none of the checks above (each check takes "
-            "the paper's experiment: its robot, path and noise; theory cells run in lockstep) "
-            "and are listed here only: " + ", ".join(f"`{cell}`" for cell in unused["cell"])
-        )
-    return "\n".join(parts)
+    if not len(unused):
+        return []
+    return [
+        f"\n{len(unused)} validation cells fit none of the checks above (each check takes "
+        "the paper's experiment: its robot, path and noise; theory cells run in lockstep, "
+        "under a noise of nonzero scale) and are listed here only: "
+        + ", ".join(f"`{cell}`" for cell in unused["cell"])
+    ]

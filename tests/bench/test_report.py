@@ -211,3 +211,125 @@ def test_one_noise_on_every_channel_is_reported_and_validated(tmp_path):
     validation.compute(out)
     text = (out / report.write_report(out).name).read_text()
     assert "## Validation" in text and len(_result_rows(text)) == len(run.summary) == 24
+
+
+# -- degenerate runs (issue 17): every one reported, truthfully, with no warning ---------------
+
+_SHORT = {"duration": 0.05, "record_every": 5, "warmup_steps": 0}
+_RM = {"scheme": "repetitive-motion", "robot": "jaco2", "path": "starfish", "path_size": 0.01}
+_HT = {"scheme": "hybrid-torque", "robot": "jaco2-exp2", "path": "butterfly", "path_size": 0.005}
+_BOTH = ["closed-loop", "lockstep"]
+_HARMONIC = [{"kind": "harmonic"}]
+
+
+def _quiet_report(document: dict, out: Path) -> tuple[object, str]:
+    """Run ``document`` and write its report; no RuntimeWarning or UserWarning on the way
+    (numpy's empty or all-NaN reductions, matplotlib's log axes with nothing positive)."""
+    import warnings
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        run = run_matrix.run(matrix.parse(document), out, executor="serial", progress=None)
+        text = (out / report.write_report(out).name).read_text()
+    shown = [f"{w.category.__name__}: {w.message} ({w.filename}:{w.lineno})" for w in caught
+             if issubclass(w.category, RuntimeWarning | UserWarning)]  # fmt: skip
+    assert shown == []
+    assert (out / "report.html").is_file()
+    return run, text
+
+
+def test_every_scenario_named_as_in_the_limits_matrix(tmp_path):
+    """The limits matrix's shape, every scenario named: a short Hybrid Torque task whose
+    speed limits make its first step infeasible has no median x_err or solve time for
+    the reference, nor x_err for any solver (the accuracy figures crashed on the NaN
+    axis limits, the solve-time box plot on a scheme with no ok step)."""
+    document = {
+        "name": "named-limits", "settings": _SHORT,
+        "scenarios": [dict(_RM, name="rm/active", limits={"position": 0.62}, modes=_BOTH, noises=_HARMONIC),
+                      dict(_HT, name="ht/active", limits={"velocity": 0.8}, modes=_BOTH, noises=_HARMONIC)],
+        "solvers": [{"name": "exact"}, {"name": "z-rnn"}, {"name": "osqp"}],
+    }  # fmt: skip
+    run, text = _quiet_report(document, tmp_path / "run")
+    ht = run.summary[run.summary["scenario"] == "ht/active"]
+    assert set(ht.loc[ht["solver"] != "z-rnn", "status"]) == {"infeasible"}
+    assert ht["x_err_median"].isna().all()  # no reference solution to measure x against
+    for section in SECTIONS:
+        assert section in text, section
+    rows = text.split("## Appendix: results per scheme, mode and noise")[1].splitlines()
+    assert len([r for r in rows if r.startswith(("| exact", "| z-rnn", "| osqp"))]) == 12
+    # the headline says the reference stopped; it does not call 0 mm its tracking error
+    assert "the exact per-step solution stopped after 1 steps (infeasible)." in text
+    assert "(figures/solve_times_repetitive-motion.png)" in text
+    assert "**Infeasible steps.** On 4 problems (`ht/active`, `rm/active`)" in text
+
+
+@pytest.mark.parametrize("shape", ["no-limits", "limits"])
+def test_exact_alone_on_a_noisy_matrix(shape, tmp_path):
+    """`exact` the only solver, harmonic rate noise, both modes and schemes: the sections
+    whose subject is missing say so (no neural solver, no solve-time figure where no step
+    ended ok, no fastest solver where none has a timed step)."""
+    ht = dict(_HT, modes=_BOTH, noises=_HARMONIC)
+    if shape == "limits":  # the first step infeasible: every Hybrid Torque cell stops there
+        ht["limits"] = {"velocity": 0.5}
+    document = {"name": "exact-alone", "settings": _SHORT, "solvers": [{"name": "exact"}],
+                "scenarios": [dict(_RM, modes=_BOTH, noises=_HARMONIC), ht]}  # fmt: skip
+    run, text = _quiet_report(document, tmp_path / "run")
+    assert len(_result_rows(text)) == len(run.summary) == 4
+    assert "- Fastest solver across scenarios" in text and "(the only solver)" in text
+    assert "| exact " in text.split("## Ranking across scenarios")[1]
+    if shape == "limits":
+        assert (
+            "- Hybrid Torque: no solve-time figure, no recorded step of the scheme ended ok."
+            in text
+        )
+        assert "No neural solver ran on these problems." in text
+        assert "here none in this run." in text
+        assert "0 bounded problems whose bounds never bind" in text  # they are infeasible
+
+
+@pytest.mark.parametrize("solver", ["lvi-pdnn", "exact", "z-rnn", "osqp"])
+def test_one_solver_runs_print_no_warning(solver, tmp_path):
+    """``ndqp run`` and ``ndqp report`` of a one-solver matrix write nothing on stderr. On
+    the Panda's lissajous LVI-PDNN diverges at its first closed-loop step: its error-norm
+    panel had no positive value for its log axis (matplotlib warned on stderr)."""
+    import warnings
+
+    from click.testing import CliRunner
+
+    from bench.cli import cli
+
+    (tmp_path / "one.toml").write_text(f"""
+name = "one"
+[settings]
+duration = 0.05
+record_every = 5
+warmup_steps = 0
+[[scenarios]]
+scheme = "hybrid-torque"
+robot = "panda"
+path = "lissajous"
+modes = ["closed-loop", "lockstep"]
+noises = [{{ kind = "none" }}]
+[[scenarios]]
+scheme = "hybrid-torque"
+robot = "jaco2-exp2"
+path = "butterfly"
+path_size = 0.005
+noises = [{{ kind = "harmonic" }}]
+[[solvers]]
+name = "{solver}"
+""")
+    out = tmp_path / "run"
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        for args in (["run", str(tmp_path / "one.toml"), "--out", str(out), "--executor", "serial",
+                      "--quiet"], ["report", str(out)]):  # fmt: skip
+            result = CliRunner().invoke(cli, args)
+            assert result.exit_code == 0, result.output
+    shown = [f"{w.category.__name__}: {w.message} ({w.filename}:{w.lineno})" for w in caught
+             if issubclass(w.category, RuntimeWarning | UserWarning)]  # fmt: skip
+    assert shown == []
+    if solver == "lvi-pdnn":
+        _, summary = store.load_run(out)
+        first = summary[(summary["robot"] == "panda") & (summary["mode"] == "closed-loop")]
+        assert list(first["status"]) == ["diverged"] and list(first["steps"]) == [1]

@@ -69,3 +69,11 @@ def test_a_cell_that_did_not_finish_ranks_last_and_its_metrics_are_left_out():
     row = frame.loc[("repetitive-motion/jaco2/starfish", "ie-rnn@nu1=1000")]
     assert row["ok"] == 1 and row["pos err max [mm]"] == "5 [5, 5]"
     assert row["rank (median, range)"] == "4 (4-4)"  # last on every seed
+
+
+def test_no_sweep_figure_where_no_cell_along_the_dimension_finished(tmp_path):
+    """Three values of nu1 but every cell stopped early (an infeasible first step): no
+    line to draw, and no figure (the panel grid divided by zero panels)."""
+    summary = _summary()
+    summary["status"] = "infeasible"
+    assert sweep_figures(summary, tmp_path) == []

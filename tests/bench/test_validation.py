@@ -11,6 +11,7 @@ import pytest
 
 from bench import authors, matrix, paper, run_matrix, store, validation
 from bench.report.validation_section import validation_section
+from bench.theory import check_prediction
 
 
 def test_synthetic_theory_within_five_percent():
@@ -257,3 +258,24 @@ def test_the_validation_section_tolerates_an_old_validation_json(roles_run):
     assert "| zhang-li " in text  # the old rows still shown
     assert "The bounded-problem check is not in this run's validation.json" in text
     assert "Bounded problem:" not in text
+
+
+def test_a_theory_cell_under_a_noise_of_scale_zero(tmp_path):
+    """A theory cell whose noise has scale 0 has no steady state under noise to check:
+    it is listed as fitting no check (the relative error divided by a zero prediction and
+    the report crashed), and a check with no scale passes on an exact match only."""
+    document = {
+        "name": "zero", "settings": {"duration": 0.05, "record_every": 5, "warmup_steps": 0},
+        "scenarios": [{"role": "theory", "scheme": "repetitive-motion", "robot": "jaco2",
+                       "path": "starfish", "path_size": 0.01, "modes": ["lockstep"],
+                       "noises": [{"kind": "constant", "scale": 0.0}, {"kind": "linear", "scale": 0.0}]}],
+        "solvers": [{"name": "z-rnn"}, {"name": "ie-rnn"}],
+    }  # fmt: skip
+    out = tmp_path / "run"
+    run = run_matrix.run(matrix.parse(document), out, executor="serial", progress=None)
+    steps = store.load_steps(out, store.RunDirectory(out).read_meta())
+    assert validation.robot_theory(run.summary, steps) == []
+    text = validation_section(run.summary, store.RunDirectory(out).read_meta(), None, steps)
+    assert "4 validation cells fit none of the checks above" in text
+    assert check_prediction(0.0, 0.0, 0.0) == (0.0, True)
+    assert check_prediction(0.0, 1e-9, 0.0) == (float("inf"), False)
