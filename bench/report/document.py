@@ -166,7 +166,12 @@ def render(
 def _matrix_argument(meta: dict) -> str:
     """How ``ndqp run`` names this run's matrix: a shipped name, or the file's path."""
     source = Path(str(meta.get("matrix_source", "")))
-    if source.parent.resolve() == MATRIX_DIR.resolve() and source.stem in shipped_names():
+    # a shipped matrix, whichever checkout ran it (bench/matrices/<name>.toml)
+    shipped = source.parent.resolve() == MATRIX_DIR.resolve() or source.parts[-3:-1] == (
+        "bench",
+        "matrices",
+    )
+    if shipped and source.stem in shipped_names():
         return source.stem
     return str(source)
 
