@@ -73,7 +73,7 @@ def documents(draw) -> dict:
     }
 
 
-@settings(max_examples=16, deadline=None, derandomize=True, database=None,
+@settings(max_examples=20, deadline=None, derandomize=True, database=None,
           suppress_health_check=[HealthCheck.too_slow])  # fmt: skip
 @given(document=documents(), validated=st.booleans())
 def test_a_report_never_crashes_nor_warns(document, validated):
