@@ -20,7 +20,7 @@ import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
 from bench import figures
-from bench.report.seeds_section import _STYLES, _line_label, swept
+from bench.report.seeds_section import _STYLES, _line_label, seed_band, swept
 
 #: Points kept per line over time.
 MAX_POINTS = 500
@@ -293,11 +293,7 @@ def sweep(frame: pd.DataFrame, own: list[str], params: list[str], name: str) -> 
         mine = data[data["base_scenario"] == panel]
         styles = Counter()
         for key, line in mine.groupby(line_keys, dropna=False, sort=True):
-            stats = line.groupby("x")["pos_err_max"].agg(
-                median="median",
-                low=lambda v: np.percentile(v, 5),
-                high=lambda v: np.percentile(v, 95),
-            )
+            stats = seed_band(line)
             label = _line_label(key, line_keys)
             colour = palette[str(key[0])]
             style = _STYLES[styles[key[0]] % len(_STYLES)]

@@ -134,6 +134,16 @@ def seeds_section(summary: pd.DataFrame) -> str:
     )
 
 
+def seed_band(line: pd.DataFrame) -> pd.DataFrame:
+    """One line of a sweep figure: at each swept value ``x``, the median and the 5-95 %
+    band (columns median, low, high) of the seeds' largest position errors [m]."""
+    return line.groupby("x")["pos_err_max"].agg(
+        median="median",
+        low=lambda v: np.percentile(v, 5),
+        high=lambda v: np.percentile(v, 95),
+    )
+
+
 def sweep_figures(summary: pd.DataFrame, out: Path) -> list[tuple[str, Path]]:
     """One figure per swept numeric dimension with at least three values: the largest
     position error against it, one panel per scenario (robots never share a line), one
@@ -170,11 +180,7 @@ def sweep_figures(summary: pd.DataFrame, out: Path) -> list[tuple[str, Path]]:
             ]
             styles = Counter()  # lines of one solver share its colour: vary the style
             for key, line in mine.groupby(line_keys, dropna=False, sort=True):
-                stats = line.groupby("x")["pos_err_max"].agg(
-                    median="median",
-                    low=lambda v: np.percentile(v, 5),
-                    high=lambda v: np.percentile(v, 95),
-                )
+                stats = seed_band(line)
                 label = _line_label(key, line_keys)
                 colour = palette[key[0]]
                 style = _STYLES[styles[key[0]] % len(_STYLES)]
