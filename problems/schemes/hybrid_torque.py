@@ -58,7 +58,7 @@ def _tmatmul(a, b):
 
 
 @_jit
-def _terms(q, dq, q_ref, position, jac6, jac6_rate, mass_upper, bias, path, gains, out):
+def terms(q, dq, q_ref, position, jac6, jac6_rate, mass_upper, bias, path, gains, out):
     """Fill Q, p, J, b, dJ and the full M (out: a StepLayout's square = [Q; dQ; M], rows
     and rhs) from Pinocchio's outputs (RNEA fills only M's upper triangle; the first m
     rows of the frame Jacobian and its rate are the position's); False when the state
@@ -89,16 +89,25 @@ def _terms(q, dq, q_ref, position, jac6, jac6_rate, mass_upper, bias, path, gain
 def _rate_terms(
     q, dq, ddq, bias, bias_dq, bias_ddq, coriolis, ahead, behind, eps, path, gains, out
 ):
-    """Fill dQ, dp, db (out as in _terms, which filled the rest); dM = C + C', dh =
+    """Fill dQ, dp, db (out as in terms, which filled the rest); dM = C + C', dh =
     dh/dq dq + dh/ddq ddq, d(dJ dq)/dt from the two drift evaluations ahead and behind
     along the motion."""
+    mass_rate = coriolis + coriolis.T
+    bias_rate = _matvec(bias_dq, dq) + _matvec(bias_ddq, ddq)
+    rate_terms_from(q, dq, ddq, bias, mass_rate, bias_rate, ahead, behind, eps, path, gains, out)
+    return True
+
+
+@_jit
+def rate_terms_from(q, dq, ddq, bias, mass_rate, bias_rate, ahead, behind, eps, path, gains, out):
+    """:func:`_rate_terms` given dM/dt (n, n) and dh/dt (n,) themselves: the compiled
+    engine (:mod:`problems.schemes.compiled`) computes them in its own kernels and shares
+    the rest of the arithmetic with the reference engine through this function."""
     square, rows, rhs = out
     _, dQ, scratch = square_views(square)
     _, dp, J, dJ, _, db = views(rows, rhs)
     mass = scratch[0]
     mu, alpha, beta, xi1, xi2 = gains[0], gains[1], gains[2], gains[3], gains[4]
-    mass_rate = coriolis + coriolis.T
-    bias_rate = _matvec(bias_dq, dq) + _matvec(bias_ddq, ddq)
     ds = (xi1 + xi2) * ddq + xi1 * xi2 * dq
     cross = _tmatmul(mass_rate, mass)
     dQ[:] = (1 - mu) * (cross + cross.T)
@@ -200,7 +209,7 @@ class HybridTorque(Scheme):
         mass, bias, bias_dq, bias_ddq, coriolis = robot.dynamics_terms(q, dq)
         out = layout.buffers()
         args = (position, jac, jac_rate, mass, bias, path, self._gains, out)
-        if not _terms(q, dq, self.q_ref, *args):
+        if not terms(q, dq, self.q_ref, *args):
             raise ValueError(f"{self.name}: the joint state is not finite (q={q}, dq={dq})")
         exact = None
         if ddq is None:

@@ -26,7 +26,7 @@ from problems.step import QPStep
 
 
 @numba.njit(cache=True, nogil=True)
-def _terms(q, dq, q_ref, position, jac6, jac6_rate, path, kappa, w, drift_rate, rows, rhs):
+def terms(q, dq, q_ref, position, jac6, jac6_rate, path, kappa, w, drift_rate, rows, rhs):
     """Fill p, dp, J, dJ, b, db in a StepLayout's rows and rhs from Pinocchio's outputs
     (the first m rows of the frame Jacobian and its rate are the position's) and the
     path's (4, 3) table; False when the state is not finite. One compiled call: in
@@ -127,7 +127,7 @@ class RepetitiveMotion(Scheme):
         q, dq = robot.joint_vector(q), robot.joint_vector(dq)
         position, jac, jac_rate = robot.kinematics_terms(q, dq)
         buffers = layout.buffers()
-        if not _terms(
+        if not terms(
             q, dq, self.q_ref, position, jac, jac_rate, self.path.table(t),
             self.kappa, self.feedback, self.drift_rate, buffers[1], buffers[2],
         ):  # fmt: skip
