@@ -13,6 +13,7 @@ import click
 import solvers
 from bench import matrix as matrices
 from bench.executors import EXECUTORS
+from bench.matrix_file import ENGINES
 from bench.workload_guard import usable_cores
 
 #: Where runs go by default: a folder git ignores (the committed reference run,
@@ -102,6 +103,10 @@ def _scheduler(ctx, param, value: str | None) -> str | None:
               help="closed-loop, lockstep or both (comma-separated).")  # fmt: skip
 @click.option("--duration", type=float, default=None, help="Override the task duration [s].")
 @click.option("--period", type=float, default=None, help="Override the control period [s].")
+@click.option("--engine", type=click.Choice(ENGINES), default=None,
+              help="Run every scenario on this engine (default: the matrix's; compiled: "
+              "closed-loop cells of z-rnn, ie-rnn, vp-ie-rnn and exact in one compiled call "
+              "each, without per-solve timing).")  # fmt: skip
 @click.option("--quiet", is_flag=True, help="No progress line.")
 @click.option("--no-report", is_flag=True, help="Do not write report.md at the end.")
 @click.option("--yes", is_flag=True,
@@ -110,7 +115,7 @@ def _scheduler(ctx, param, value: str | None) -> str | None:
               help="Print the cells by scheme and solver and an estimated time; run nothing.")  # fmt: skip
 def run_command(matrix, out, jobs, executor, scheduler, connect_timeout, resume, overwrite,
                 mixed_versions, solver_filter, scheme_filter, noise_filter, mode_filter, duration,
-                period, quiet, no_report, yes, dry_run) -> None:  # fmt: skip
+                period, engine, quiet, no_report, yes, dry_run) -> None:  # fmt: skip
     """Run a benchmark MATRIX (a shipped name or a TOML file; default: paper).
 
     \b
@@ -123,7 +128,7 @@ def run_command(matrix, out, jobs, executor, scheduler, connect_timeout, resume,
 
     chosen = matrices.load(matrix).select(
         solvers=_split(solver_filter), schemes=_split(scheme_filter), noises=_split(noise_filter),
-        modes=mode_filter, duration=duration, period=period,
+        modes=mode_filter, duration=duration, period=period, engine=engine,
     )  # fmt: skip
     from bench.workload_guard import cap_jobs, guard
 
@@ -163,6 +168,7 @@ def run_command(matrix, out, jobs, executor, scheduler, connect_timeout, resume,
             f"(another run's, damaged or half written) and were moved to {out}/shards/set-aside/",
             err=True,
         )
+    _say_engines(report)
     cells = len(report.ran) + len(report.skipped)
     click.echo(
         f"{cells} cells in {report.directory} ({len(report.ran)} run now, {len(report.skipped)} resumed)"
@@ -178,6 +184,15 @@ def run_command(matrix, out, jobs, executor, scheduler, connect_timeout, resume,
             err=True,
         )
         sys.exit(1)
+
+
+def _say_engines(report) -> None:
+    """One line per reason a compiled-engine run ran cells on the reference engine."""
+    notes = report.engine_notes
+    for reason in sorted(set(notes.values())):
+        cells = sorted(cell for cell, why in notes.items() if why == reason)
+        click.echo(f"ndqp: note: {len(cells)} cells ran on the reference engine: {reason} "
+                   f"(e.g. {cells[0]}; all in meta.json's reference_engine_cells)", err=True)  # fmt: skip
 
 
 def _resume_command(out: str) -> str:

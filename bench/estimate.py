@@ -87,6 +87,5 @@ def job_cost(job: Job, table: pd.Series) -> float:
         return float(job.steps)
     fallback = float(table.median())
     scheme = job.scenario.scheme
-    return sum(
-        job.scenario.steps * float(table.get((scheme, spec.name), fallback)) for spec in job.solvers
-    )
+    steps = sum(scenario.steps for scenario in job.scenarios)
+    return sum(steps * float(table.get((scheme, spec.name), fallback)) for spec in job.solvers)

@@ -184,12 +184,37 @@ def _lockstep(job: Job, held: HeldInterrupt) -> list[CellOutput]:
     return outputs
 
 
+def _reference_cell(scenario: Scenario, spec: SolverSpec, held: HeldInterrupt) -> list[CellOutput]:
+    return _closed_loop(Job(scenario, (spec,)), held)
+
+
 def run_job(job: Job) -> list[CellOutput]:
     """Run a job and return one CellOutput per cell (the caller writes the shards).
+
+    A closed-loop job of a scenario whose ``engine`` is "compiled" goes to the compiled
+    engine (:func:`bench.engine.run`), which runs the cells it cannot on this module's
+    reference loop and says why in each summary's ``engine_note``.
 
     Raises KeyboardInterrupt (or :class:`bench.interrupts.Terminated`) only for a real
     signal, between two steps."""
     with HeldInterrupt() as held:
         if job.scenario.mode == "lockstep":
-            return _lockstep(job, held)
-        return _closed_loop(job, held)
+            outputs = _lockstep(job, held)
+            note = "lockstep cells time every solve: the reference engine runs them"
+        elif job.scenario.engine == "compiled":
+            from bench import engine  # numba-compiled kernels: loaded only when asked for
+
+            return engine.run(job, held, _reference_cell)
+        else:
+            outputs = [
+                o
+                for scenario in job.scenarios
+                for o in _reference_cell(scenario, job.solvers[0], held)
+            ]
+            note = ""
+    for output in outputs:
+        output.summary.update(
+            engine="reference", rollout_us_per_step=np.nan,
+            engine_note=note if job.scenario.engine == "compiled" else "",
+        )  # fmt: skip
+    return outputs

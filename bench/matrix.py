@@ -143,6 +143,10 @@ class Scenario:
     limits
         The joint limits posed as bounds (see :data:`LIMIT_KEYS`): scales of the robot's
         own limits, explicit arrays and the conversion gain; None: no bounds.
+    engine
+        "reference" (default: the per-step Python loop that times every solve) or
+        "compiled" (:mod:`bench.engine`: closed-loop cells of solvers with compiled steps
+        run whole in one compiled call; the rest on the reference engine).
     """
 
     name: str
@@ -167,6 +171,7 @@ class Scenario:
     noise_vector: tuple[float, ...] | None = None
     role: str = "main"
     limits: dict[str, Any] | None = None
+    engine: str = "reference"
 
     @property
     def id(self) -> str:
@@ -223,18 +228,27 @@ class Cell:
 @dataclass(frozen=True)
 class Job:
     """A unit of work for an executor: a closed-loop cell, or a lockstep scenario with
-    the solvers it still needs (every solver sees the same posed, noisy steps)."""
+    the solvers it still needs (every solver sees the same posed, noisy steps). On the
+    compiled engine a closed-loop job may carry a ``batch`` of further scenarios that
+    differ from ``scenario`` only in their seed (and name), run with the same solver in
+    one compiled call (:mod:`bench.seed_batch`)."""
 
     scenario: Scenario
     solvers: tuple[SolverSpec, ...]
+    batch: tuple[Scenario, ...] = ()
+
+    @property
+    def scenarios(self) -> tuple[Scenario, ...]:
+        """The job's scenarios: ``scenario`` and its batch."""
+        return (self.scenario, *self.batch)
 
     @property
     def cells(self) -> list[Cell]:
-        return [Cell(self.scenario, spec) for spec in self.solvers]
+        return [Cell(scenario, spec) for scenario in self.scenarios for spec in self.solvers]
 
     @property
     def steps(self) -> int:
-        return self.scenario.steps * len(self.solvers)
+        return sum(scenario.steps for scenario in self.scenarios) * len(self.solvers)
 
 
 @dataclass(frozen=True)
@@ -275,7 +289,9 @@ class Matrix:
                 jobs.append(Job(scenario, pending))
             else:
                 jobs.extend(Job(scenario, (spec,)) for spec in pending)
-        return jobs
+        from bench.seed_batch import batched
+
+        return batched(jobs)
 
     def to_dict(self) -> dict[str, Any]:
         """The resolved matrix (what meta.json records and the hash covers)."""
@@ -302,8 +318,10 @@ class Matrix:
         modes: list[str] | None = None,
         duration: float | None = None,
         period: float | None = None,
+        engine: str | None = None,
     ) -> Matrix:
-        """A sub-matrix (command-line filters and overrides), validated again."""
+        """A sub-matrix (command-line filters and overrides: ``engine`` for every
+        scenario), validated again."""
         errors = Errors(self.source)
         for flag, wanted, valid in (
             ("--solvers", solvers, _labels(self.solvers)),
@@ -327,7 +345,12 @@ class Matrix:
             and (not modes or s.mode in modes)
         ]  # fmt: skip
         scenarios = [
-            replace(s, duration=duration or s.duration, period=period or s.period)
+            replace(
+                s,
+                duration=duration or s.duration,
+                period=period or s.period,
+                engine=engine or s.engine,
+            )
             for s in scenarios
         ]
         # Most steps first: one line for an override that breaks several timings.
@@ -359,13 +382,13 @@ def _labels(specs) -> list[str]:
 
 #: Scenario fields added after runs were committed: left out of meta.json and the hash
 #: when unset, so that an existing matrix keeps its hash.
-_OPTIONAL = ("limits",)
+_OPTIONAL = {"limits": None, "engine": "reference"}
 
 
 def _scenario_dict(scenario: Scenario) -> dict[str, Any]:
     values = asdict(scenario)
-    for name in _OPTIONAL:
-        if values[name] is None:
+    for name, unset in _OPTIONAL.items():
+        if values[name] == unset:
             del values[name]
     return values
 

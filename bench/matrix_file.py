@@ -37,6 +37,8 @@ from bench.matrix_tables import parse_limits, parse_noises
 from problems import paths, robots, schemes
 from problems.errors import ConfigError
 
+#: The engines a matrix may ask for (:mod:`bench.engine`).
+ENGINES = ("reference", "compiled")
 _TOP_KEYS = {"name", "description", "settings", "scenarios", "solvers"}
 _SETTINGS = {
     "period": (float, 1e-3),
@@ -46,6 +48,7 @@ _SETTINGS = {
     "warmup_steps": (int, 20),
     "step_timeout": (float, 0.0),
     "cell_timeout": (float, 0.0),
+    "engine": (str, "reference"),
 }
 _SCENARIO_KEYS = {
     "limits",
@@ -82,10 +85,26 @@ def _check_timing(errors: Errors, key: str, period: float, duration: float) -> N
             errors.add(f"{key}.period" if period > duration else f"{key}.duration", problem)
 
 
+def _engine(errors: Errors, key: str, value: Any) -> str | None:
+    """The ``engine`` setting: a key of :data:`bench.engine.ENGINES` (the name kept here,
+    so that reading a matrix does not load the compiled kernels)."""
+    if value in ENGINES:
+        return value
+    errors.add(
+        key,
+        f"unknown engine {value!r}{suggest(str(value), ENGINES)}; valid engines: {', '.join(ENGINES)}",
+    )
+    return None
+
+
 def _settings(errors: Errors, where: str, table: dict, defaults: dict[str, Any]) -> dict[str, Any]:
     out = dict(defaults)
     for key, (kind, _) in _SETTINGS.items():
-        if key in table:
+        if key in table and kind is str:
+            value = _engine(errors, f"{where}.{key}" if where else key, table[key])
+            if value is not None:
+                out[key] = value
+        elif key in table:
             value = number(errors, f"{where}.{key}" if where else key, table[key], kind)
             if value is not None:
                 out[key] = value

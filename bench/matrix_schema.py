@@ -58,6 +58,11 @@ class Settings(_Strict):
         0.0, ge=0, le=1e6, description="limit of one prepare + solve [s], 0: none"
     )
     cell_timeout: Number = Field(0.0, ge=0, le=1e6, description="limit of one cell [s], 0: none")
+    engine: Literal["reference", "compiled"] = Field(
+        "reference",
+        description="compiled: closed-loop cells of solvers with compiled steps run whole in "
+        "one compiled call (no per-solve timing); reference: the per-step loop",
+    )
 
 
 class Noise(_Strict):
@@ -97,6 +102,7 @@ class Scenario(Settings):
     warmup_steps: int | None = None  # type: ignore[assignment]
     step_timeout: Number | None = None  # type: ignore[assignment]
     cell_timeout: Number | None = None  # type: ignore[assignment]
+    engine: Literal["reference", "compiled"] | None = None  # type: ignore[assignment]
     name: str | None = Field(
         None, description="the scenario's id in the cells (default: scheme/robot/path)"
     )

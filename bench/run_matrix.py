@@ -37,6 +37,9 @@ class RunReport:
     set_aside
         Shard files resume could not use (another run's, damaged), moved to
         ``shards/set-aside/``.
+    engine_notes
+        Cell id -> why a cell of a scenario asking for the compiled engine ran on the
+        reference engine (also meta.json's ``reference_engine_cells``).
     """
 
     directory: Path
@@ -46,6 +49,7 @@ class RunReport:
     summary: pd.DataFrame | None = None
     steps: pd.DataFrame | None = None
     set_aside: list[str] = field(default_factory=list)
+    engine_notes: dict[str, str] = field(default_factory=dict)
 
     @property
     def complete(self) -> bool:
@@ -102,7 +106,7 @@ def _run_locked(matrix, directory, executor, jobs, scheduler, resume, progress, 
     pending = sorted(matrix.jobs(done), key=lambda job: job.steps, reverse=True)
     table = cost_table() if progress is not None else pd.Series(dtype=float)
     costs = {_job_key(j): job_cost(j, table) for j in pending}
-    bar = Progress(sum(len(j.solvers) for j in pending), sum(j.steps for j in pending), progress,
+    bar = Progress(sum(len(j.cells) for j in pending), sum(j.steps for j in pending), progress,
                    total_cost=sum(costs.values()))  # fmt: skip
 
     def one_pass(submit_all, jobs_to_run):
@@ -117,7 +121,7 @@ def _run_locked(matrix, directory, executor, jobs, scheduler, resume, progress, 
                 directory.write_encoded(cell)
                 report.ran.append(cell.cell_id)
                 report.lost.pop(cell.cell_id, None)
-            bar.update(len(job.solvers), job.steps, costs[_job_key(job)])
+            bar.update(len(job.cells), job.steps, costs[_job_key(job)])
         return lost_jobs
 
     # The executor is started before anything is written: an unreachable scheduler
@@ -157,7 +161,12 @@ def _run_locked(matrix, directory, executor, jobs, scheduler, resume, progress, 
     missing = {c.id for c in matrix.cells} - set(report.summary["cell"])
     for cell in sorted(missing - set(report.lost)):
         report.lost[cell] = "its shards are missing from the run directory"
+    summary = report.summary
+    if "engine_note" in summary:
+        noted = summary[summary["engine_note"].astype(str) != ""]
+        report.engine_notes = dict(zip(noted["cell"], noted["engine_note"], strict=True))
     meta.update(
+        reference_engine_cells=report.engine_notes,
         finished=run_meta.now(), complete=report.complete, lost_cells=sorted(report.lost),
         elapsed_s=earlier_s + time.perf_counter() - session_started,
     )  # fmt: skip
@@ -167,4 +176,4 @@ def _run_locked(matrix, directory, executor, jobs, scheduler, resume, progress, 
 
 def _job_key(job) -> tuple:
     """A job's identity across executors (which may hand back copies of the job)."""
-    return (job.scenario.id, tuple(spec.label for spec in job.solvers))
+    return (tuple(s.id for s in job.scenarios), tuple(spec.label for spec in job.solvers))

@@ -134,7 +134,21 @@ SUMMARY_COLUMNS = (
     Column("wall_s", "float64", "s", "wall time of the whole cell", timing=True),
     Column("status", "string", "", "ok, or the first non-ok status"),
     Column("message", "string", "", "the first non-ok message"),
+    Column("engine", "string", "", "the engine that ran the cell: reference or compiled"),
+    Column("engine_note", "string", "", "why a cell of a compiled-engine run ran on the reference"),
+    Column(
+        "rollout_us_per_step",
+        "float64",
+        "us",
+        "compiled engine: the whole rollout's wall time per step (posing, noise, solver, "
+        "metrics); NaN on the reference engine, which times each solve instead",
+        timing=True,
+    ),
 )
+
+#: Columns added after runs were written (issue 18) -> the value older tables had
+#: implicitly: filled in when such a table is read, so that older runs still load.
+ADDED_COLUMNS = {"engine": "reference", "engine_note": "", "rollout_us_per_step": np.nan}
 
 KEY_NAMES = tuple(column.name for column in KEY_COLUMNS)
 STEP_SORT = ("cell", "step")
@@ -175,6 +189,10 @@ def check(frame: pd.DataFrame, columns: tuple[Column, ...], source: str) -> pd.D
         Naming the file and what is wrong with it.
     """
     names = [column.name for column in columns]
+    absent = [name for name in ADDED_COLUMNS if name in names and name not in frame.columns]
+    if absent and list(frame.columns) == [name for name in names if name not in absent]:
+        frame = frame.assign(**{name: ADDED_COLUMNS[name] for name in absent})
+        frame = conform(frame, columns)
     if list(frame.columns) != names:
         extra = sorted(set(frame.columns) - set(names))
         missing = [name for name in names if name not in frame.columns]
