@@ -77,7 +77,7 @@ class _Rollout:
     def __init__(self, steps: int, n: int, record_every: int) -> None:
         self.scalars = np.full((steps, len(engine_kernel.SCALARS)), np.nan)
         self.status = np.zeros(steps, dtype=np.int64)
-        self.info = np.zeros((steps, 2))
+        self.info = np.zeros((steps, compiled_solvers.info_size(compiled_solvers.EXACT, n, 3)))
         rows = steps // record_every + 2
         self.vectors = tuple(np.full((rows, n), np.nan) for _ in range(4))  # q, dq, ddq, x
 
@@ -161,7 +161,7 @@ def _output(scenario, spec, problem, solver, step, out: _Rollout, count: int, ro
     kind = solver_registry.info(spec.name)[0].kind
     keys = cell_keys(cell, kind, problem.scheme.params(), solver.params())
     codes = out.status[:count]
-    status = np.array([compiled_solvers.status_name(c) for c in codes], dtype=object)
+    status = np.array([_STATUS.get(int(c), "failed") for c in codes], dtype=object)
     messages = np.array(
         [_message(c, out.info[k], scenario.period * k, step, solver, problem) for k, c in
          enumerate(codes)], dtype=object,
@@ -173,7 +173,7 @@ def _output(scenario, spec, problem, solver, step, out: _Rollout, count: int, ro
     values.update(
         step=np.arange(count), t=np.arange(count) * scenario.period,
         solve_s=np.full(count, np.nan), backend_solve_s=np.full(count, np.nan),
-        iterations=np.where(ok, step.iterations, np.nan) if count else np.zeros(0),
+        iterations=np.where(ok, float(solver.params().get("substeps", np.nan)), np.nan),
         status=status, message=messages,
         bound_violation=np.where(ok, 0.0, np.nan), active_bounds=np.where(ok, 0.0, np.nan),
         active_match=np.full(count, np.nan),
@@ -216,4 +216,9 @@ def _message(code: int, info: np.ndarray, t: float, step, solver, problem) -> st
         return ""
     if code == engine_kernel.NOT_FINITE:
         return f"{problem.scheme.name}: the joint state is not finite at t={t:.6g} s"
-    return compiled_solvers.message(step.code, code, t, info, step.params, solver.name)
+    return compiled_solvers.message(step.code, code, int(info[0]), t, info, step.params,
+                                    solver.name)  # fmt: skip
+
+
+#: Status code -> the tables' status (the engine's own NOT_FINITE is a failed step).
+_STATUS = {compiled_solvers.OK: "ok", compiled_solvers.DIVERGED: "diverged"}

@@ -68,7 +68,7 @@ def _perturb(rows, rhs, delta, top, bottom):
 
 
 @_jit
-def _metrics(clean, x, lam, exact_params, exact_state, exact_work, x_star, lam_star, info, row):
+def _metrics(clean, x, lam, exact_params, exact_work, x_star, lam_star, row):
     """Write the accuracy metrics of (x, lam) on the noise-free step into ``row``."""
     q_mat, p, j_mat, b, _, _, _, _ = compiled_schemes.step_arrays(clean)
     n, m = p.size, b.size
@@ -194,7 +194,7 @@ def rollout(
                     recorded_ddq[target] = np.nan
                     recorded_x[target] = np.nan
             break
-        _metrics(clean, x, lam, exact_params, state, exact_work, x_star, lam_star, info[k], row)
+        _metrics(clean, x, lam, exact_params, exact_work, x_star, lam_star, row)
         # the scheme's state update
         for i in range(n):
             if acceleration_level:

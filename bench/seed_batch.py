@@ -13,9 +13,10 @@ from bench.matrix import Job, Scenario
 SEED_BATCH = 25
 
 
-def seedless(scenario: Scenario) -> Scenario:
-    """What a scenario is but for its seed and name: the key of a seed batch."""
-    return replace(scenario, seed=0, name="")
+def seedless(scenario: Scenario) -> str:
+    """What a scenario is but for its seed and name: the key of a seed batch (its repr:
+    a scenario holds dicts, so it does not hash)."""
+    return repr(replace(scenario, seed=0, name=""))
 
 
 def batched(jobs: list[Job]) -> list[Job]:
@@ -24,14 +25,16 @@ def batched(jobs: list[Job]) -> list[Job]:
     the group's first job, scenarios in matrix order); every other job as it is."""
     order: list[Job | tuple] = []
     groups: dict[tuple, list[Scenario]] = {}
+    solvers_of: dict[tuple, tuple] = {}
     for job in jobs:
         scenario = job.scenario
         if scenario.engine != "compiled" or scenario.mode != "closed-loop" or job.batch:
             order.append(job)
             continue
-        key = (seedless(scenario), job.solvers)
+        key = (seedless(scenario), repr(job.solvers))
         if key not in groups:
             groups[key] = []
+            solvers_of[key] = job.solvers
             order.append(key)
         groups[key].append(scenario)
     out = []
@@ -39,7 +42,7 @@ def batched(jobs: list[Job]) -> list[Job]:
         if isinstance(item, Job):
             out.append(item)
             continue
-        scenarios, solvers = groups[item], item[1]
+        scenarios, solvers = groups[item], solvers_of[item]
         for start in range(0, len(scenarios), SEED_BATCH):
             chunk = scenarios[start : start + SEED_BATCH]
             out.append(Job(chunk[0], solvers, tuple(chunk[1:])))

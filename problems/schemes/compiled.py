@@ -35,6 +35,9 @@ from problems.schemes.repetitive_motion import terms as repetitive_motion_terms
 REPETITIVE_MOTION, HYBRID_TORQUE = 0, 1
 
 _jit = numba.njit(cache=True, nogil=True)
+#: Inlined into the caller: a call passing a tuple of arrays costs a reference count
+#: operation per array, more than the arithmetic of a small step.
+_inline = numba.njit(cache=True, nogil=True, inline="always")
 
 
 class CompiledScheme(NamedTuple):
@@ -127,7 +130,8 @@ class PoseBuffers(NamedTuple):
     shifted_dq: np.ndarray
 
 
-def pose_buffers(n: int, m: int = 3) -> PoseBuffers:
+@_jit
+def pose_buffers(n, m):
     """New buffers for :func:`pose` (one set per posed step kept at a time)."""
     square = np.zeros((3, n, n))
     return PoseBuffers(
@@ -137,14 +141,14 @@ def pose_buffers(n: int, m: int = 3) -> PoseBuffers:
     )  # fmt: skip
 
 
-@_jit
+@_inline
 def path_table(path, t):
     """The path's (4, 3) table R, dR, ddR, dddR at t [s] (the reference's compiled one)."""
     code, duration, size, start, origin = path
     return paths._known_derivatives(code, t, duration, size, start, origin)
 
 
-@_jit
+@_inline
 def pose(scheme, t, q, dq, ddq, out):
     """Pose the step at (t [s], q [rad], dq [rad/s]) into ``out`` (:class:`PoseBuffers`);
     ``ddq`` [rad/s^2] is the applied acceleration the Hybrid Torque rates use. Repetitive
@@ -186,7 +190,7 @@ def pose(scheme, t, q, dq, ddq, out):
     return True
 
 
-@_jit
+@_inline
 def step_arrays(out):
     """(Q, p, J, b, dQ, dp, dJ, db) of a posed step, as views of ``out``'s buffers."""
     q_mat, dq_mat, _ = square_views(out.square)
