@@ -57,9 +57,9 @@ def _noise(problem: Problem, scenario: Scenario) -> tuple[int, np.ndarray]:
     times = np.arange(scenario.steps) * scenario.period
     if signal.perturbs_data:
         size = problem.scheme.n + problem.scheme.m
-        return _CHANNELS[signal.channel], signal.samples(times, size)
+        return _CHANNELS[signal.channel], np.array(signal.samples(times, size), dtype=float)
     if signal.perturbs_state:
-        return engine_kernel.STATE, signal.samples(times, problem.robot.n)
+        return engine_kernel.STATE, np.array(signal.samples(times, problem.robot.n), dtype=float)
     return engine_kernel.NO_NOISE, np.zeros((1, 1))
 
 
@@ -91,6 +91,7 @@ def _warm_up(compiled_scheme, step, exact_params, q0) -> None:
     key = (compiled_scheme.code, step.code)
     if key in _WARM:
         return
+    q0 = np.array(q0, dtype=float)  # writable, as in the real calls: numba types differ
     out = _Rollout(2, q0.size, 1)
     engine_kernel.rollout(compiled_scheme, step.code, step.params, exact_params, 0,
                           np.zeros(q0.size + 3), np.zeros((2, q0.size + 3)), engine_kernel.RATE,
@@ -129,8 +130,8 @@ def run(job: Job, held, reference_cell) -> list[CellOutput]:
     robot = problem.robot
     limits = robot.limits
     limit_arrays = (
-        np.asarray(limits.q_min, dtype=float), np.asarray(limits.q_max, dtype=float),
-        np.asarray(limits.dq_max, dtype=float),
+        np.array(limits.q_min, dtype=float), np.array(limits.q_max, dtype=float),
+        np.array(limits.dq_max, dtype=float),
     )  # fmt: skip
     y0_mode, y0 = _y0(spec, problem.scheme.n + problem.scheme.m)
     _warm_up(compiled_scheme, step, exact_params, problem.q0)

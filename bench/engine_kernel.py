@@ -32,6 +32,8 @@ from problems.schemes import compiled as compiled_schemes
 from solvers import compiled as compiled_solvers
 
 _jit = numba.njit(cache=True, nogil=True)
+#: Inlined: a call passing tuples of arrays costs a reference count operation per array.
+_inline = numba.njit(cache=True, nogil=True, inline="always")
 
 #: Columns of the per-step scalar table the rollout fills.
 SCALARS = (
@@ -48,7 +50,7 @@ NO_NOISE, RATE, VALUE, STATE = 0, 1, 2, 3
 NOT_FINITE = 100
 
 
-@_jit
+@_inline
 def _copy_step(src, dst):
     """Copy a posed step's buffers (square, rows, rhs) from src into dst."""
     dst.square[:] = src.square
@@ -56,7 +58,7 @@ def _copy_step(src, dst):
     dst.rhs[:] = src.rhs
 
 
-@_jit
+@_inline
 def _perturb(rows, rhs, delta, top, bottom):
     """Rows ``top`` (p or dp) and ``bottom`` (b or db) of a step: Z = [-p; b], so
     DeltaN's first n components subtract from p (dp), the rest add to b (db)."""
@@ -67,7 +69,7 @@ def _perturb(rows, rhs, delta, top, bottom):
         rhs[bottom, i] = rhs[bottom, i] + delta[n + i]
 
 
-@_jit
+@_inline
 def _metrics(clean, x, lam, exact_params, exact_work, x_star, lam_star, row):
     """Write the accuracy metrics of (x, lam) on the noise-free step into ``row``."""
     q_mat, p, j_mat, b, _, _, _, _ = compiled_schemes.step_arrays(clean)

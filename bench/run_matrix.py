@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import resource
 import sys
 import time
 from dataclasses import dataclass, field
@@ -166,12 +167,23 @@ def _run_locked(matrix, directory, executor, jobs, scheduler, resume, progress, 
         noted = summary[summary["engine_note"].astype(str) != ""]
         report.engine_notes = dict(zip(noted["cell"], noted["engine_note"], strict=True))
     meta.update(
+        peak_rss_mb=_peak_rss_mb(jobs),
         reference_engine_cells=report.engine_notes,
         finished=run_meta.now(), complete=report.complete, lost_cells=sorted(report.lost),
         elapsed_s=earlier_s + time.perf_counter() - session_started,
     )  # fmt: skip
     directory.write_meta(meta)
     return report
+
+
+def _peak_rss_mb(jobs: int) -> dict[str, float]:
+    """This session's peak resident memory [MB]: the parent's, the largest finished
+    worker's (Linux reports only the largest child's), and their bound for the whole run,
+    parent + jobs x largest worker (the workers' peaks need not coincide)."""
+    parent = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # KiB on Linux
+    worker = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+    return {"parent": round(parent, 1), "largest_worker": round(worker, 1),
+            "bound": round(parent + jobs * worker, 1)}  # fmt: skip
 
 
 def _job_key(job) -> tuple:

@@ -258,12 +258,14 @@ def discretisation_rows(summary: pd.DataFrame) -> list[dict[str, Any]]:
 def compute(directory: str | Path) -> Path:
     """Run the checks that need computing and write DIR/validation.json."""
     from bench import authors
+    from bench.validation_engines import engine_agreement
 
     directory = Path(directory)
     results = {
         "synthetic_theory": synthetic_theory(),
         "bounded_theory": bounded_theory(),
         "authors_code": [authors.compare(e, kind) for e in (1, 2) for kind in ("harmonic", "none")],
+        "engines": engine_agreement(),
         "tolerance": TOLERANCE,
     }
     path = directory / VALIDATION

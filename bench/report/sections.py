@@ -32,6 +32,8 @@ _TABLE_COLUMNS = [
     ("solve_us_p99", "solve p99 [us]"),
     ("failures", "failures"),
 ]
+#: The compiled engine's time column (shown where a table has a compiled cell).
+_ROLLOUT_COLUMN = ("rollout_us_per_step", "compiled rollout [us/step]")
 
 
 def _scenario_label(row) -> str:
@@ -63,6 +65,7 @@ def metadata_section(meta: dict, summary: pd.DataFrame) -> str:
         ],
         ["accuracy profile of conventional solvers", ", ".join(profiles) or "–"],
         ["timing", str(meta.get("timing"))],
+        ["engine", engine_words(summary)],
     ]
     text = "## Run metadata\n\n" + table(["", ""], rows)
     versions = [
@@ -73,6 +76,23 @@ def metadata_section(meta: dict, summary: pd.DataFrame) -> str:
     dists = [[name, version] for name, version in sorted(meta.get("distributions", {}).items())]
     text += "\n\nLibraries:\n\n" + table(["package", "version"], dists)
     return text
+
+
+def engine_words(summary: pd.DataFrame) -> str:
+    """Which engine produced the run's times, in words (the metadata table's row)."""
+    engines = summary["engine"].astype(str) if "engine" in summary else pd.Series(dtype=str)
+    compiled = int((engines == "compiled").sum())
+    if not compiled:
+        return "reference: every solve timed on its own (solve columns)"
+    reference = len(summary) - compiled
+    words = (
+        f"compiled for {compiled} cells: each ran whole in one compiled call, so no solve is "
+        "timed on its own; their time is the rollout's per step (posing, noise, solver, "
+        "metrics), not comparable with a solve time"
+    )
+    if reference:
+        words += f"; reference for {reference} cells (every solve timed)"
+    return words
 
 
 def headline_cells(closed: pd.DataFrame, scheme: str) -> pd.DataFrame:
@@ -192,7 +212,9 @@ def results_section(summary: pd.DataFrame) -> str:
         f"`{REFERENCE}` is the reference of every x_err (0 by definition); **bold** marks the best value "
         "among the other solvers. x_err is ||x - x*|| against the exact solution of the noise-free step "
         "(units of x: rad/s for Repetitive Motion, rad/s^2 for Hybrid Torque); residual is ||A Y - Z||; "
-        "position errors exist in closed loop only.",
+        "position errors exist in closed loop only. Solve times are the reference engine's (each "
+        "solve timed alone); a compiled rollout's time is per step of the whole loop (posing, noise, "
+        "solver, metrics) and has no solve time.",
     ]
     scenarios_per_task = summary.groupby(["scheme", "robot", "path"])["scenario"].nunique()
     order = ["scheme", "robot", "path", "scenario", "mode", "noise", "scale", "channel"]
@@ -208,9 +230,12 @@ def results_section(summary: pd.DataFrame) -> str:
             f"{first['mode']} / {_scenario_label(first)}{named}\n"
         )
         others = rows[rows["solver_name"] != REFERENCE]
+        columns = _TABLE_COLUMNS
+        if "engine" in rows and (rows["engine"].astype(str) == "compiled").any():
+            columns = [*_TABLE_COLUMNS[:-1], _ROLLOUT_COLUMN, _TABLE_COLUMNS[-1]]
         # Best as displayed: every value that rounds to the minimum, unless all do.
         best = {}
-        for col, _ in _TABLE_COLUMNS:
+        for col, _ in columns:
             show = mm if col in _MM_COLUMNS else fmt
             shown = others[col].map(show)
             if others[col].notna().any() and shown.nunique() > 1:
@@ -218,16 +243,14 @@ def results_section(summary: pd.DataFrame) -> str:
         table_rows = []
         for _, row in rows.sort_values("solver").iterrows():
             cells = [row["solver"], row["kind"]]
-            for col, _ in _TABLE_COLUMNS:
+            for col, _ in columns:
                 text = (mm if col in _MM_COLUMNS else fmt)(row[col])
                 if row["solver_name"] != REFERENCE and best.get(col) == text:
                     text = f"**{text}**"
                 cells.append(text)
             cells.append(row["status"])
             table_rows.append(cells)
-        parts.append(
-            table(["solver", "kind", *[h for _, h in _TABLE_COLUMNS], "status"], table_rows)
-        )
+        parts.append(table(["solver", "kind", *[h for _, h in columns], "status"], table_rows))
     return "\n".join(parts)
 
 

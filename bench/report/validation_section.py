@@ -235,7 +235,28 @@ def validation_section(
         parts.append(text + ".")
     else:
         parts.append("Not computed for this run: `ndqp validate DIR` computes it.")
+    parts.append(_engines((data or {}).get("engines")))
     return "\n".join([*parts, *_unused(summary, used)])
+
+
+def _engines(rows: list[dict] | None) -> str:
+    """The compiled engine against the reference engine (validation.json's "engines")."""
+    text = "\n### The compiled engine against the reference engine\n\n"
+    if not rows:
+        return text + "Not computed for this run: `ndqp validate DIR` computes it."
+    text += (
+        "One closed-loop cell per scheme (ie-rnn, harmonic rate noise, the whole task) on both "
+        "engines: the largest differences over the recorded steps, and each engine's time per step "
+        "(compiled: the rollout's own; reference: the cell's wall time, every solve timed).\n\n"
+    )
+    return text + records(rows, [
+        ("scheme", "scheme"), ("solver", "solver"), ("steps", lambda r: str(r["steps"])),
+        ("engine", "engine"), ("max q diff [rad]", "q_diff_max"),
+        ("max pos err diff [mm]", _mm("pos_err_diff_max")),
+        ("max pos err, reference [mm]", _mm("pos_err_max_reference")),
+        ("compiled [us/step]", "compiled_us_per_step"),
+        ("reference [us/step]", "reference_us_per_step"),
+    ])  # fmt: skip
 
 
 def _unused(summary: pd.DataFrame, used: set[str]) -> list[str]:
