@@ -21,6 +21,7 @@ seeds of the call. Solver-timing comparisons stay on the reference engine.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from typing import Any
 
@@ -139,9 +140,11 @@ def run(job: Job, held, reference_cell) -> list[CellOutput]:
     for scenario in job.scenarios:
         held.poll()
         wall_start = time.perf_counter()
-        if scenario is not first:
-            problem = build(scenario)
-        channel, noise = _noise(problem, scenario)
+        # The scenarios of a batch differ only in their seed: so do their noises.
+        seeded = dataclasses.replace(
+            problem, noise=dataclasses.replace(problem.noise, seed=scenario.seed)
+        )
+        channel, noise = _noise(seeded, scenario)
         out = _Rollout(scenario.steps, robot.n, scenario.record_every)
         start = time.perf_counter()
         count = engine_kernel.rollout(

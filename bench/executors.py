@@ -29,7 +29,7 @@ from typing import Any
 
 from bench.job import run_job
 from bench.matrix import Job
-from bench.store import EncodedCell, encode_cell
+from bench.shard_codec import EncodedCell, encode_cells
 from problems.errors import ConfigError
 
 EXECUTORS = ("serial", "process", "dask")
@@ -46,7 +46,7 @@ def execute(job: Job, matrix_hash: str) -> list[EncodedCell]:
 
     with threadpool_limits(limits=1):
         outputs = run_job(job)
-    return [encode_cell(o.cell_id, o.steps, o.summary, matrix_hash) for o in outputs]
+    return encode_cells(outputs, matrix_hash)
 
 
 @contextmanager

@@ -120,8 +120,9 @@ def _run_locked(matrix, directory, executor, jobs, scheduler, resume, progress, 
                 continue
             for cell in outcome:
                 directory.write_encoded(cell)
-                report.ran.append(cell.cell_id)
-                report.lost.pop(cell.cell_id, None)
+                for cell_id in cell.cells or (cell.cell_id,):
+                    report.ran.append(cell_id)
+                    report.lost.pop(cell_id, None)
             bar.update(len(job.cells), job.steps, costs[_job_key(job)])
         return lost_jobs
 

@@ -20,7 +20,7 @@ import json
 import os
 import tempfile
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any
 
 import pandas as pd
 import pyarrow as pa
@@ -29,6 +29,9 @@ import pyarrow.parquet as pq
 from bench import run_files, run_lock, schema
 from bench.matrix import hash_difference
 from problems.errors import ConfigError
+
+if TYPE_CHECKING:
+    from bench import shard_codec
 
 META = "meta.json"
 STEPS = "steps.parquet"
@@ -96,35 +99,6 @@ def _encoded(table: pa.Table) -> bytes:
 def write_parquet(path: Path, frame: pd.DataFrame, matrix_hash: str, cell: str = "") -> None:
     """Atomically write ``frame`` as Parquet, tagged with the matrix hash."""
     atomic_write_bytes(path, parquet_bytes(frame, matrix_hash, cell))
-
-
-class EncodedCell(NamedTuple):
-    """A finished cell's two shards, encoded where the cell ran (a worker), so that the
-    parent, which writes every shard, only writes bytes.
-
-    Attributes
-    ----------
-    cell_id
-        The cell.
-    steps, summary
-        The steps and summary shards as Parquet bytes (see :func:`encode_cell`).
-    """
-
-    cell_id: str
-    steps: bytes
-    summary: bytes
-
-
-def encode_cell(
-    cell_id: str, steps: pd.DataFrame, summary: dict[str, Any], matrix_hash: str
-) -> EncodedCell:
-    """A cell's steps table and summary row as its two shards' bytes."""
-    frame = schema.conform(pd.DataFrame([summary]), schema.SUMMARY_COLUMNS)
-    return EncodedCell(
-        cell_id,
-        parquet_bytes(steps, matrix_hash, cell_id),
-        parquet_bytes(frame, matrix_hash, cell_id),
-    )
 
 
 def read_parquet(
@@ -328,10 +302,10 @@ class RunDirectory:
                         os.replace(path, aside)
                         self.set_aside.append(path.name)
                 continue
-            done.add(str(frame["cell"].iloc[0]))
+            done.update(str(cell) for cell in frame["cell"])  # one cell, or a job's (shared)
         return done
 
-    def write_encoded(self, cell: EncodedCell) -> None:
+    def write_encoded(self, cell: shard_codec.EncodedCell) -> None:
         """Write a cell's encoded shards: steps first, summary last (it marks it done)."""
         stem = shard_name(cell.cell_id)
         atomic_write_bytes(self.shards / f"{stem}.steps.parquet", cell.steps)

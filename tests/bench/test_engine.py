@@ -144,3 +144,26 @@ def test_seeds_of_a_job_run_in_one_batch():
     finals = {tuple(np.round(o.steps["q"].iloc[-1], 12)) for o in outputs}
     assert len(finals) == 25  # each seed its own noise
     assert isinstance(jobs[0], Job)
+
+
+def test_a_seed_batch_shares_one_pair_of_shards_and_resumes_as_one(tmp_path):
+    from bench import run_matrix
+
+    document = {
+        "name": "shared",
+        "settings": {"period": 1e-3, "duration": 0.02, "engine": "compiled"},
+        "scenarios": [{"scheme": "repetitive-motion", "robot": "jaco2", "path": "starfish",
+                       "seeds": 30, "noises": [{"kind": "random-gaussian", "scale": 0.1}]}],
+        "solvers": [{"name": "ie-rnn"}, {"name": "osqp"}],
+    }  # fmt: skip
+    matrix = matrices.parse(document, "<test>")
+    report = run_matrix.run(matrix, tmp_path / "run", executor="serial", progress=None)
+    assert report.complete and sorted(report.ran) == sorted(c.id for c in matrix.cells)
+    summaries = sorted((tmp_path / "run" / "shards").glob("*.summary.parquet"))
+    assert len(summaries) == 2 + 30  # ie-rnn: 2 shared shards (25 + 5 seeds); osqp: its own
+    assert set(report.summary["engine"]) == {"compiled", "reference"}
+    assert report.engine_notes and all(
+        "no compiled step" in n for n in report.engine_notes.values()
+    )
+    again = run_matrix.run(matrix, tmp_path / "run", executor="serial", progress=None, resume=True)
+    assert again.ran == [] and len(again.skipped) == 60
