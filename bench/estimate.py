@@ -2,9 +2,11 @@
 
 The cost table is measured, not guessed: each solver's wall time per step (the whole
 cell: posing, noise, the solve and the metrics, ``wall_s / steps``), the median over the
-cells of the committed runs (``results/latest``, ``results/limits``) by scheme and solver
-name. A solver or scheme that no committed run has gets the median of the table, and the
-estimate says how many cells that was.
+cells of the committed runs (``results/latest``, ``results/limits``, ``results/montecarlo``)
+by scheme, solver name and engine (a compiled-engine cell costs what the committed
+compiled cells of its scheme and solver did; a cell the compiled engine would not run,
+what the reference's did). A solver or scheme that no committed run has gets the median
+of the table, and the estimate says how many cells that was.
 """
 
 from __future__ import annotations
@@ -17,25 +19,36 @@ import pandas as pd
 from bench.matrix import Job, Matrix
 
 #: The committed runs the cost table is measured on, relative to the repository root.
-RUNS = ("results/latest", "results/limits")
+RUNS = ("results/latest", "results/limits", "results/montecarlo")
 _ROOT = Path(__file__).resolve().parents[1]
 
 
 def cost_table(runs: tuple[str, ...] = RUNS, root: Path = _ROOT) -> pd.Series:
-    """Median wall time per step [s] by (scheme, solver name); empty without the runs."""
+    """Median wall time per step [s] by (scheme, solver name, engine); empty without the
+    runs."""
     frames = []
     for run in runs:
         path = root / run / "summary.parquet"
         if path.is_file():
-            frames.append(
-                pd.read_parquet(path, columns=["scheme", "solver_name", "wall_s", "steps"])
-            )
+            frame = pd.read_parquet(path)
+            if "engine" not in frame:  # a run from before the compiled engine
+                frame["engine"] = "reference"
+            frames.append(frame[["scheme", "solver_name", "engine", "wall_s", "steps"]])
     if not frames:
         return pd.Series(dtype=float)
     cells = pd.concat(frames, ignore_index=True)
     cells = cells[(cells["steps"] > 0) & cells["wall_s"].notna()]
     per_step = cells["wall_s"] / cells["steps"]
-    return per_step.groupby([cells["scheme"], cells["solver_name"]]).median()
+    return per_step.groupby([cells["scheme"], cells["solver_name"], cells["engine"]]).median()
+
+
+def _key(scenario, solver_name: str, table: pd.Series) -> tuple[str, str, str]:
+    """The cost table's key of a cell: its engine the compiled one where the scenario asks
+    for it and the table has compiled cells of that scheme and solver."""
+    compiled = (scenario.scheme, solver_name, "compiled")
+    if scenario.engine == "compiled" and scenario.mode == "closed-loop" and compiled in table:
+        return compiled
+    return (scenario.scheme, solver_name, "reference")
 
 
 def dry_run(matrix: Matrix, jobs: int, table: pd.Series | None = None) -> list[str]:
@@ -44,6 +57,7 @@ def dry_run(matrix: Matrix, jobs: int, table: pd.Series | None = None) -> list[s
     table = cost_table() if table is None else table
     cells = matrix.cells
     counts = Counter((c.scenario.scheme, c.solver.label) for c in cells)
+    index = set(table.index)
     fallback = float(table.median()) if len(table) else float("nan")
     total, guessed = 0.0, 0
     lines = [f"{matrix.name}: {len(cells)} cells, {len(matrix.scenarios)} problems, "
@@ -51,11 +65,13 @@ def dry_run(matrix: Matrix, jobs: int, table: pd.Series | None = None) -> list[s
     lines.append(f"  {'scheme':<20} {'solver':<28} {'cells':>5} {'steps':>9} {'est. [s]':>9}")
     for (scheme, label), count in sorted(counts.items()):
         mine = [c for c in cells if c.scenario.scheme == scheme and c.solver.label == label]
-        steps = sum(c.scenario.steps for c in mine)
-        key = (scheme, mine[0].solver.name)
-        known = key in table.index
+        known = all(_key(c.scenario, c.solver.name, index) in index for c in mine)
         guessed += 0 if known else count
-        seconds = steps * (float(table[key]) if known else fallback)
+        seconds = sum(
+            c.scenario.steps * float(table.get(_key(c.scenario, c.solver.name, index), fallback))
+            for c in mine
+        )
+        steps = sum(c.scenario.steps for c in mine)
         total += seconds
         mark = "" if known else " *"
         lines.append(f"  {scheme:<20} {label:<28} {count:>5} {steps:>9} {seconds:>9.1f}{mark}")
@@ -86,6 +102,9 @@ def job_cost(job: Job, table: pd.Series) -> float:
     if not len(table):
         return float(job.steps)
     fallback = float(table.median())
-    scheme = job.scenario.scheme
-    steps = sum(scenario.steps for scenario in job.scenarios)
-    return sum(steps * float(table.get((scheme, spec.name), fallback)) for spec in job.solvers)
+    index = set(table.index)
+    return sum(
+        scenario.steps * float(table.get(_key(scenario, spec.name, index), fallback))
+        for scenario in job.scenarios
+        for spec in job.solvers
+    )
