@@ -51,9 +51,9 @@ NOT_FINITE = 100
 
 
 @_inline
-def _copy_step(src, dst):
-    """Copy a posed step's buffers (square, rows, rhs) from src into dst."""
-    dst.square[:] = src.square
+def _copy_rows(src, dst):
+    """Copy a posed step's rows and rhs from src into dst (rate and value noise change
+    only them: the noisy step shares the noise-free step's square)."""
     dst.rows[:] = src.rows
     dst.rhs[:] = src.rhs
 
@@ -74,7 +74,6 @@ def _metrics(clean, x, lam, exact_params, exact_work, x_star, lam_star, row):
     """Write the accuracy metrics of (x, lam) on the noise-free step into ``row``."""
     q_mat, p, j_mat, b, _, _, _, _ = compiled_schemes.step_arrays(clean)
     n, m = p.size, b.size
-    row[_COND] = compiled_solvers.condition_number(j_mat)
     status = compiled_solvers.exact_solve(exact_params, q_mat, p, j_mat, b, exact_work,
                                           x_star, lam_star)  # fmt: skip
     primal = 0.0
@@ -167,12 +166,15 @@ def rollout(
                 status[k] = NOT_FINITE
                 break
         else:
-            _copy_step(clean, noisy)
+            _copy_rows(clean, noisy)
             if channel == RATE:
                 _perturb(noisy.rows, noisy.rhs, noise[k], 1, 1)
             elif channel == VALUE:
                 _perturb(noisy.rows, noisy.rhs, noise[k], 0, 0)
-        q_mat, p, j_mat, b, dq_mat, dp, dj_mat, db = compiled_schemes.step_arrays(noisy)
+        square = noisy.square if channel == STATE else clean.square
+        q_mat, p, j_mat, b, dq_mat, dp, dj_mat, db = compiled_schemes.step_arrays_of(
+            square, noisy.rows, noisy.rhs
+        )
         code = compiled_solvers.OK
         if k == 0:
             code = compiled_solvers.reset(solver_code, solver_params, q_mat, p, j_mat, b,
@@ -184,13 +186,15 @@ def rollout(
             )  # fmt: skip
         status[k] = code
         slot = k // record_every if k % record_every == 0 else -1
+        # cond(J) is a column of the recorded steps only: computed there (and at the last)
+        if slot >= 0 or k == steps - 1 or code != compiled_solvers.OK:
+            row[_COND] = compiled_solvers.condition_number(compiled_schemes.step_arrays(clean)[2])
         for target in (slot, last):
             if target >= 0:
                 recorded_q[target] = q
                 recorded_dq[target] = dq
         if code != compiled_solvers.OK:
             row[_XERR] = row[_RES] = row[_PRIMAL] = row[_DUAL] = np.nan
-            row[_COND] = compiled_solvers.condition_number(compiled_schemes.step_arrays(clean)[2])
             for target in (slot, last):
                 if target >= 0:
                     recorded_ddq[target] = np.nan

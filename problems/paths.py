@@ -104,8 +104,18 @@ def _time_map(t: float, duration: float) -> tuple[float, float, float, float]:
 def _combine(x, y, timing, size, start, origin) -> np.ndarray:
     """Faa di Bruno: the curve's derivatives in phi and phi's in t -> rows R, dR, ddR,
     dddR (4, 3)."""
-    _, d1, d2, d3 = timing
     out = np.zeros((4, 3))
+    combine_into(x, y, timing, size, start, origin, out)
+    return out
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def combine_into(x, y, timing, size, start, origin, out) -> None:
+    """:func:`_combine` into a given (4, 3) array (the compiled engine's, allocation-free);
+    the row z of dR, ddR, dddR is 0, R's the origin's."""
+    _, d1, d2, d3 = timing
+    for axis in range(3):
+        out[1, axis] = out[2, axis] = out[3, axis] = 0.0
     for axis in range(2):
         c = x if axis == 0 else y
         out[0, axis] = size * (c[0] - start[axis]) + origin[axis]
@@ -113,7 +123,6 @@ def _combine(x, y, timing, size, start, origin) -> np.ndarray:
         out[2, axis] = size * (c[2] * d1 * d1 + c[1] * d2)
         out[3, axis] = size * (c[3] * d1**3 + 3 * c[2] * d1 * d2 + c[1] * d3)
     out[0, 2] = origin[2]
-    return out
 
 
 #: name -> (curve, the paper's size [m] or a sensible one, description): the one table
@@ -163,6 +172,14 @@ def _known_derivatives(code, t, duration, size, start, origin) -> np.ndarray:
     timing = _time_map(t, duration)
     x, y = _known_curve(code, timing[0])
     return _combine(x, y, timing, size, start, origin)
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def known_derivatives_into(code, t, duration, size, start, origin, out) -> None:
+    """:func:`_known_derivatives` into a given (4, 3) array (the compiled engine's)."""
+    timing = _time_map(t, duration)
+    x, y = _known_curve(code, timing[0])
+    combine_into(x, y, timing, size, start, origin, out)
 
 
 @_jit

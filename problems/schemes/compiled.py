@@ -149,13 +149,20 @@ def path_table(path, t):
 
 
 @_inline
+def path_table_into(path, t, out):
+    """:func:`path_table` into ``out`` (4, 3), allocation-free."""
+    code, duration, size, start, origin = path
+    paths.known_derivatives_into(code, t, duration, size, start, origin, out)
+
+
+@_inline
 def pose(scheme, t, q, dq, ddq, out):
     """Pose the step at (t [s], q [rad], dq [rad/s]) into ``out`` (:class:`PoseBuffers`);
     ``ddq`` [rad/s^2] is the applied acceleration the Hybrid Torque rates use. Repetitive
     Motion leaves ``square`` alone (Q = I, dQ = 0: the caller sets them once). False when
     the state is not finite (the reference raises ValueError there)."""
     code, gains, q_ref, path, robot = scheme
-    out.table[:] = path_table(path, t)
+    path_table_into(path, t, out.table)
     if code == REPETITIVE_MOTION:
         robot_kernels.kinematics(robot, q, dq, out.position, out.jac, out.jac_rate)
         return repetitive_motion_terms(
@@ -193,6 +200,13 @@ def pose(scheme, t, q, dq, ddq, out):
 @_inline
 def step_arrays(out):
     """(Q, p, J, b, dQ, dp, dJ, db) of a posed step, as views of ``out``'s buffers."""
-    q_mat, dq_mat, _ = square_views(out.square)
-    p, dp, j_mat, dj_mat, b, db = views(out.rows, out.rhs)
+    return step_arrays_of(out.square, out.rows, out.rhs)
+
+
+@_inline
+def step_arrays_of(square, rows, rhs):
+    """:func:`step_arrays` of the buffers themselves (a noisy step may share its noise-free
+    step's ``square``: rate and value noise leave Q and dQ alone)."""
+    q_mat, dq_mat, _ = square_views(square)
+    p, dp, j_mat, dj_mat, b, db = views(rows, rhs)
     return q_mat, p, j_mat, b, dq_mat, dp, dj_mat, db
