@@ -145,9 +145,10 @@ def _noise_label(steps: pd.DataFrame, cells: dict[str, str]) -> str:
 
 
 def timed_steps(steps: pd.DataFrame, scheme: str) -> pd.DataFrame:
-    """The recorded steps of ``scheme`` that ended ok: those the solve-time figures show
-    (none where every cell of the scheme stopped at its first step)."""
-    return steps[(steps["scheme"] == scheme) & (steps["status"] == "ok")]
+    """The recorded steps of ``scheme`` that ended ok and were timed: those the solve-time
+    figures show (none where every cell of the scheme stopped at its first step, or ran
+    on the compiled engine, which times no solve on its own)."""
+    return steps[(steps["scheme"] == scheme) & (steps["status"] == "ok") & steps["solve_s"].notna()]
 
 
 def solve_times(steps: pd.DataFrame, scheme: str, palette: dict, out: Path) -> Path:

@@ -81,9 +81,10 @@ def _figures(
                 f"{words}: solve time per step",
                 figures.solve_times(steps, scheme, palette, out / f"solve_times_{scheme}.png"),
             ))  # fmt: skip
-        else:  # every cell of the scheme stopped at its first step (or failed every one)
+        else:  # every cell of the scheme stopped at its first step, or ran compiled
             missing.append(
-                f"{words}: no solve-time figure, no recorded step of the scheme ended ok."
+                f"{words}: no solve-time figure, no recorded step of the scheme ended ok with "
+                "a solve time (the compiled engine times no solve on its own)."
             )
     if len(figures.measured(summary)):
         made.append((
@@ -159,7 +160,11 @@ def render(
         lines += [limits, ""] if limits else []
     lines += [*extra_sections, limitations_section(every_cell, meta), ""]
     if len(summary):  # the per-scenario tables last: the body stays short
-        lines += [results_section(summary), ""]
+        first = first_seed_cells(summary)
+        if first is None:
+            lines += [results_section(summary), ""]
+        else:  # a table per seed would bury the report: the first seed's, and a pointer
+            lines += [results_section(summary[summary["cell"].isin(first)], replicates=True), ""]
     return "\n".join(lines)
 
 

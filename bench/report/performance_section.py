@@ -68,3 +68,20 @@ def performance_section(directory: Path, meta: dict) -> str:
     if (perf / "scaling_dof.png").is_file():
         lines.append("\n![Per-step cost against the number of joints](perf/scaling_dof.png)\n")
     return "\n".join(lines)
+
+
+def engine_words(summary: pd.DataFrame) -> str:
+    """Which engine produced the run's times, in words (the metadata table's row)."""
+    engines = summary["engine"].astype(str) if "engine" in summary else pd.Series(dtype=str)
+    compiled = int((engines == "compiled").sum())
+    if not compiled:
+        return "reference: every solve timed on its own (solve columns)"
+    reference = len(summary) - compiled
+    words = (
+        f"compiled for {compiled} cells: each ran whole in one compiled call, so no solve is "
+        "timed on its own; their time is the rollout's per step (posing, noise, solver, "
+        "metrics), not comparable with a solve time"
+    )
+    if reference:
+        words += f"; reference for {reference} cells (every solve timed)"
+    return words

@@ -14,6 +14,7 @@ import pandas as pd
 from bench import figures, ranking
 from bench.markdown import mm, table
 from bench.markdown import number as fmt
+from bench.report.performance_section import engine_words
 from solvers.tolerances import kkt_tolerance
 
 #: The registry name of the reference solver (x_err is measured against its solution).
@@ -76,23 +77,6 @@ def metadata_section(meta: dict, summary: pd.DataFrame) -> str:
     dists = [[name, version] for name, version in sorted(meta.get("distributions", {}).items())]
     text += "\n\nLibraries:\n\n" + table(["package", "version"], dists)
     return text
-
-
-def engine_words(summary: pd.DataFrame) -> str:
-    """Which engine produced the run's times, in words (the metadata table's row)."""
-    engines = summary["engine"].astype(str) if "engine" in summary else pd.Series(dtype=str)
-    compiled = int((engines == "compiled").sum())
-    if not compiled:
-        return "reference: every solve timed on its own (solve columns)"
-    reference = len(summary) - compiled
-    words = (
-        f"compiled for {compiled} cells: each ran whole in one compiled call, so no solve is "
-        "timed on its own; their time is the rollout's per step (posing, noise, solver, "
-        "metrics), not comparable with a solve time"
-    )
-    if reference:
-        words += f"; reference for {reference} cells (every solve timed)"
-    return words
 
 
 def headline_cells(closed: pd.DataFrame, scheme: str) -> pd.DataFrame:
@@ -206,9 +190,19 @@ def _channel_lines(closed: pd.DataFrame) -> list[str]:
     return lines
 
 
-def results_section(summary: pd.DataFrame) -> str:
+def results_section(summary: pd.DataFrame, replicates: bool = False) -> str:
+    """The per-problem tables; ``replicates``: ``summary`` holds the first seed of each
+    group of replicates only (the Statistics over seeds section pools them all)."""
     parts = [
         "## Appendix: results per scheme, mode and noise\n",
+        *(
+            [
+                "The first seed of each group of replicates; every seed is in summary.csv and "
+                "pooled in the Statistics over seeds.\n"
+            ]
+            if replicates
+            else []
+        ),
         f"`{REFERENCE}` is the reference of every x_err (0 by definition); **bold** marks the best value "
         "among the other solvers. x_err is ||x - x*|| against the exact solution of the noise-free step "
         "(units of x: rad/s for Repetitive Motion, rad/s^2 for Hybrid Torque); residual is ||A Y - Z||; "

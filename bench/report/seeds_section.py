@@ -31,7 +31,17 @@ METRICS = (
     ("x_err_median", "x err median", 1.0),
     ("solve_us_median", "solve median [us]", 1.0),
 )
+#: Added where the run has compiled-engine cells (their time: the whole loop's per step).
+COMPILED_METRIC = ("rollout_us_per_step", "compiled rollout [us/step]", 1.0)
 _STYLES = ("-", "--", ":", "-.")
+
+
+def metrics_of(summary: pd.DataFrame) -> tuple[tuple[str, str, float], ...]:
+    """:data:`METRICS`, and :data:`COMPILED_METRIC` where a cell ran compiled."""
+    compiled = "engine" in summary and (summary["engine"].astype(str) == "compiled").any()
+    return (*METRICS, COMPILED_METRIC) if compiled else METRICS
+
+
 _PAIR = re.compile(r"^([A-Za-z_][\w.]*)=(.+)$")
 
 
@@ -99,7 +109,7 @@ def replicate_frame(summary: pd.DataFrame) -> pd.DataFrame:
         row["seeds"] = seeds
         row["ok"] = int((group["status"] == "ok").sum())
         finished = group[group["status"] == "ok"]
-        for column, heading, scale in METRICS:
+        for column, heading, scale in metrics_of(summary):
             row[heading] = _band(finished[column], scale)
         ranks = group["rank"].dropna()
         row["rank (median, range)"] = (
@@ -118,7 +128,7 @@ def seeds_section(summary: pd.DataFrame) -> str:
     renamed = renamed.rename(columns={c: c[4:] for c in frame.columns if c.startswith("dim:")})
     columns = ["scenario", "noise", "scale", "mode", "solver",
                *[c[4:] for c in frame.columns if c.startswith("dim:")],
-               "seeds", "ok", *[h for _, h, _ in METRICS], "rank (median, range)"]  # fmt: skip
+               "seeds", "ok", *[h for _, h, _ in metrics_of(summary)], "rank (median, range)"]  # fmt: skip
     rows = renamed[columns].itertuples(index=False)
     return "\n".join(
         [

@@ -279,8 +279,8 @@ def test_exact_alone_on_a_noisy_matrix(shape, tmp_path):
     assert "| exact " in text.split("## Ranking across scenarios")[1]
     if shape == "limits":
         assert (
-            "- Hybrid Torque: no solve-time figure, no recorded step of the scheme ended ok."
-            in text
+            "- Hybrid Torque: no solve-time figure, no recorded step of the scheme ended ok with "
+            "a solve time" in text
         )
         assert "No neural solver ran on these problems." in text
         assert "here none in this run." in text
