@@ -67,6 +67,7 @@ def build(scenario: Scenario) -> Problem:
     signal = noise_registry.load(
         scenario.noise, scale=scenario.scale, channel=scenario.channel,
         duration=scenario.duration, seed=scenario.seed, vector=scenario.noise_vector,
+        period=scenario.period,
     )  # fmt: skip
     return Problem(robot, scheme, signal, q0)
 
@@ -81,7 +82,7 @@ def pose(
     clean = scheme.pose(t, q, dq, ddq)
     if signal.perturbs_state:
         return clean, scheme.pose(t, signal.perturb_state(q, t), dq, ddq)
-    return clean, signal.apply(clean, delta=delta)
+    return clean, signal.apply(clean, None, delta)
 
 
 def noise_samples(problem: Problem, scenario: Scenario) -> np.ndarray | None:

@@ -20,6 +20,8 @@ solver's failure, recorded as a ``failed`` step with the message, and the job go
 
 from __future__ import annotations
 
+import functools
+import gc
 import time
 
 import numpy as np
@@ -65,6 +67,26 @@ def _warm_up(spec: SolverSpec, problem: Problem, scenario: Scenario, held: HeldI
         timed_solve(solver, step, scenario.period)
 
 
+def _gc_paused(function):
+    """``function`` with Python's cyclic garbage collector paused while it runs: a cell
+    keeps every step it posed until its tables are made, and the collector's passes over
+    them (a few percent of a cell) fall anywhere, inside solve timers too. A cell makes
+    no reference cycles of its own; whatever garbage there is goes at the next pass."""
+
+    @functools.wraps(function)
+    def paused(*args):
+        enabled = gc.isenabled()
+        gc.disable()
+        try:
+            return function(*args)
+        finally:
+            if enabled:
+                gc.enable()
+
+    return paused
+
+
+@_gc_paused
 def _closed_loop(job: Job, held: HeldInterrupt) -> list[CellOutput]:
     scenario = job.scenario
     (spec,) = job.solvers
@@ -79,6 +101,7 @@ def _closed_loop(job: Job, held: HeldInterrupt) -> list[CellOutput]:
     ddq = np.zeros(robot.n)
     clean_steps, qs, dqs, ddqs = [], [], [], []
     deltas = noise_samples(problem, scenario)
+    timeout, step_timeout = scenario.cell_timeout > 0, scenario.step_timeout
     for k in range(scenario.steps):
         held.poll()
         t = k * h
@@ -86,33 +109,52 @@ def _closed_loop(job: Job, held: HeldInterrupt) -> list[CellOutput]:
         clean, noisy = pose(problem, t, q, dq, ddq if acceleration_level else None, delta)
         if k == 0 and (failed := reset_failure(solver, noisy, spec.y0)) is not None:
             result, elapsed = failed, np.nan
-        elif cell_timed_out(scenario, recorder.wall_start):
+        elif timeout and cell_timed_out(scenario, recorder.wall_start):
             result, elapsed = cell_timeout_result(noisy, scenario), np.nan
         else:
-            result, elapsed = timed_solve(solver, noisy, h, scenario.step_timeout)
+            result, elapsed = timed_solve(solver, noisy, h, step_timeout)
         recorder.add(result, elapsed)
         clean_steps.append(clean)
         qs.append(q)
         dqs.append(dq)
         if not result.ok:
             # The robot cannot be driven without a solution: the cell ends here.
-            ddqs.append(np.full(robot.n, np.nan))
+            dq = None  # no velocity after it: its acceleration is NaN
             break
         q_next, dq_next = scheme.advance(q, dq, result.x, h)
-        ddq = (dq_next - dq) / h
-        ddqs.append(ddq)
+        if acceleration_level:  # the next step's rates need it now
+            ddq = (dq_next - dq) / h
+            ddqs.append(ddq)
         q, dq = q_next, dq_next
+    if acceleration_level:
+        if dq is None:
+            ddqs.append(np.full(robot.n, np.nan))
+    else:  # not needed in the loop: all at once, with the same arithmetic
+        ddqs = _accelerations(dqs, dq, h)
     count = len(qs)
     times = np.arange(count) * h
-    error = robot.positions(np.array(qs)) - scheme.path.positions(times)
+    states = np.array(qs)
+    error = robot.positions(states) - scheme.path.positions(times)
     columns = {
         "step": np.arange(count), "t": times, "q": qs, "dq": dqs, "ddq": ddqs,
         "pos_err_x": error[:, 0], "pos_err_y": error[:, 1], "pos_err_z": error[:, 2],
         "pos_err": np.linalg.norm(error, axis=1),
-        "drift": np.linalg.norm(np.array(qs) - problem.q0, axis=1),
-        **_limit_violations(robot, np.array(qs), np.array(dqs)),
+        "drift": np.linalg.norm(states - problem.q0, axis=1),
+        **_limit_violations(robot, states, np.array(dqs)),
     }  # fmt: skip
     return [recorder.output(clean_steps, columns)]
+
+
+def _accelerations(dqs: list[np.ndarray], last: np.ndarray | None, h: float) -> list:
+    """(dq_{k+1} - dq_k) / h [rad/s^2] after each of the steps' velocities ``dqs``, as
+    one array each, computed at once (the same elementwise arithmetic as step by step);
+    ``last``: the velocity after the final step, None when the cell ended there without
+    one (its acceleration NaN)."""
+    following = dqs[1:] if last is None else [*dqs[1:], last]
+    rows = list((np.array(following) - np.array(dqs[: len(following)])) / h) if following else []
+    if last is None:
+        rows.append(np.full(dqs[0].shape, np.nan))
+    return rows
 
 
 def _limit_violations(robot, qs: np.ndarray, dqs: np.ndarray) -> dict[str, np.ndarray]:
@@ -122,6 +164,7 @@ def _limit_violations(robot, qs: np.ndarray, dqs: np.ndarray) -> dict[str, np.nd
     return {"q_violation": limits.violation(qs), "dq_violation": limits.speed_violation(dqs)}
 
 
+@_gc_paused
 def _lockstep(job: Job, held: HeldInterrupt) -> list[CellOutput]:
     """The reference rollout first (posing every step once, noise applied once), then
     each solver over all of its steps, then the metrics of each cell in one batch."""
@@ -134,7 +177,8 @@ def _lockstep(job: Job, held: HeldInterrupt) -> list[CellOutput]:
     q, dq = problem.q0.copy(), np.zeros(robot.n)
     signal = problem.noise
     measured = signal.perturbs_state
-    clean_steps, noisy_steps, x_star, qs, dqs, ddqs = [], [], [], [], [], []
+    clean_steps, noisy_steps, x_star, qs, dqs = [], [], [], [], []
+    timeout = scenario.cell_timeout > 0
     for k in range(scenario.steps):
         held.poll()
         # The reference rollout is driven by the exact solution of the noise-free step.
@@ -150,14 +194,13 @@ def _lockstep(job: Job, held: HeldInterrupt) -> list[CellOutput]:
             x = clean.exact()[0]
         except SingularStepError:
             x_star.append(np.full(scheme.n, np.nan))
-            ddqs.append(np.full(robot.n, np.nan))
+            dq = None  # no velocity after it: its acceleration is NaN
             break  # the reference cannot go on past a singular step
         x_star.append(x)
-        q_next, dq_next = scheme.advance(q, dq, x, h)
-        ddqs.append((dq_next - dq) / h)
-        q, dq = q_next, dq_next
-        if cell_timed_out(scenario, started):
+        q, dq = scheme.advance(q, dq, x, h)
+        if timeout and cell_timed_out(scenario, started):
             break  # no solver could finish the steps posed so far in time anyway
+    ddqs = _accelerations(dqs, dq, h)  # all at once, with the same arithmetic
     if not measured:  # rate and value noise: added to all posed steps at once
         noisy_steps = signal.apply_all(clean_steps)
     count = len(qs)
@@ -174,12 +217,13 @@ def _lockstep(job: Job, held: HeldInterrupt) -> list[CellOutput]:
         if failed is not None:  # a solver that could not start: the cell ends there
             recorder.add(failed, np.nan)
         else:
+            step_timeout, add = scenario.step_timeout, recorder.add
             for noisy in noisy_steps:
                 held.poll()
-                if cell_timed_out(scenario, recorder.wall_start):
-                    recorder.add(cell_timeout_result(noisy, scenario), np.nan)
+                if timeout and cell_timed_out(scenario, recorder.wall_start):
+                    add(cell_timeout_result(noisy, scenario), np.nan)
                     break  # the cell ends at its first step past the limit
-                recorder.add(*timed_solve(solver, noisy, h, scenario.step_timeout))
+                add(*timed_solve(solver, noisy, h, step_timeout))
         outputs.append(recorder.output(clean_steps, columns, np.array(x_star)))
     return outputs
 

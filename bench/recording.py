@@ -91,7 +91,8 @@ class Recorder:
     def output(self, clean: list[QPStep], columns: dict[str, Any], x_star=None) -> CellOutput:
         """The cell's tables from its results on the noise-free steps ``clean`` and the
         per-step ``columns`` the loop kept (step, t, q, dq, ddq, drift, ...). The summary
-        uses every step; only the recorded steps become table rows."""
+        uses every step; only the recorded steps become table rows (and only theirs
+        need cond_j)."""
         cell, scenario, results = self.cell, self.cell.scenario, self.results
         count = len(results)
         status = np.array([r.status for r in results], dtype=object)
@@ -99,41 +100,66 @@ class Recorder:
         x = np.array([r.x for r in results], dtype=float).reshape(count, -1)
         lam = np.array([r.lam for r in results], dtype=float).reshape(count, -1)
         values = {name: column[:count] for name, column in columns.items()}
-        star = None if x_star is None else x_star[:count]
-        values.update(metrics.accuracy(clean[:count], x, lam, ok, star))
-        values.update(metrics.bounds(clean[:count], x, ok, values["x_star"]))
-        values.update(
-            solve_s=np.array(self.elapsed, dtype=float), status=status,
-            message=np.array([r.message for r in results], dtype=object),
-            backend_solve_s=np.array([r.solve_s for r in results], dtype=float),
-            iterations=np.array([r.iterations for r in results], dtype=float),
-            x=np.where(ok[:, None], x, np.nan),
-        )  # fmt: skip
-        summary = _summarise(values, count, ok)
-        summary.update(wall_s=time.perf_counter() - self.wall_start, **self.keys)
         keep = np.asarray(values["step"]) % scenario.record_every == 0
         keep[-1] = True  # always keep the last step
         keep |= ~ok  # and every failure
         rows = np.flatnonzero(keep)
-        data = {}
-        for name in _STEP_VALUES:
-            column = values.get(name)
-            if column is None:
-                data[name] = np.full(len(rows), np.nan)
-            elif isinstance(column, list):  # per-step arrays (q, dq, ddq)
-                data[name] = [column[k] for k in rows]
-            elif name in _LIST_VALUES:  # a (steps, n) array: one array per row
-                data[name] = list(column[rows])
+        steps, star = clean[:count], None if x_star is None else x_star[:count]
+        parts = metrics.stacked(steps)
+        values.update(metrics.accuracy(steps, x, lam, ok, star, rows, parts))
+        values.update(metrics.bounds(steps, x, ok, values["x_star"], parts[-1]))
+        # What only the table's rows show (failures among them): taken at those rows.
+        recorded = [results[k] for k in rows]
+        message, backend, iterations = (np.full(count, v, dtype=d) for v, d in _ROW_ONLY)
+        message[rows] = [r.message for r in recorded]
+        backend[rows] = [np.nan if r.solve_s is None else r.solve_s for r in recorded]
+        iterations[rows] = [np.nan if r.iterations is None else r.iterations for r in recorded]
+        values.update(
+            solve_s=np.array(self.elapsed, dtype=float), status=status, message=message,
+            backend_solve_s=backend, iterations=iterations, x=np.where(ok[:, None], x, np.nan),
+        )  # fmt: skip
+        summary = _summarise(values, count, ok)
+        summary.update(wall_s=time.perf_counter() - self.wall_start, **self.keys)
+        return CellOutput(cell.id, _table(values, rows, self.keys), summary)
+
+
+#: (fill, dtype) of the message, backend_solve_s and iterations arrays, filled at the
+#: table's rows only (the summary reads the message of the first failure, a table row).
+_ROW_ONLY = (("", object), (np.nan, float), (np.nan, float))
+
+
+def _table(values: dict[str, Any], rows: np.ndarray, keys: dict[str, Any]) -> pd.DataFrame:
+    """The step table: the recorded ``rows`` of every step's ``values`` and the key
+    columns, built column by column in :data:`bench.schema.STEP_COLUMNS`' order and
+    dtypes (what :func:`bench.schema.conform` would make of them, without its copies)."""
+    count, data = len(rows), {}
+    # The string keys converted once, then each repeated by a take (not row by row).
+    strings = [c.name for c in schema.STEP_COLUMNS if c.name in keys and c.dtype == "string"]
+    texts = [v if v is None or isinstance(v, str) else str(v) for v in map(keys.get, strings)]
+    template = pd.array(texts, dtype="string")
+    for column in schema.STEP_COLUMNS:
+        name, dtype = column.name, column.dtype
+        if name in keys:
+            value = keys[name]
+            if dtype == "string":
+                data[name] = template.take(np.full(count, strings.index(name), np.intp))
             else:
-                data[name] = column[rows]
-        for name, value in self.keys.items():  # in the dict: adding columns to a frame costs more
-            data[name] = np.full(len(rows), value, dtype=object if isinstance(value, str) else None)
-        frame = pd.DataFrame(data)
-        return CellOutput(cell.id, schema.conform(frame, schema.STEP_COLUMNS), summary)
-
-
-_STEP_VALUES = [c.name for c in schema.STEP_COLUMNS if c.name not in schema.KEY_NAMES]
-_LIST_VALUES = {c.name for c in schema.STEP_COLUMNS if c.dtype == "list"}
+                data[name] = np.full(count, value).astype(dtype, copy=False)
+            continue
+        values_of = values.get(name)
+        if values_of is None:
+            picked = np.full(count, np.nan)
+        elif isinstance(values_of, list):  # per-step arrays (q, dq, ddq)
+            picked = [values_of[k] for k in rows]
+        else:
+            picked = values_of[rows]
+        if dtype == "list":  # one float array per row
+            data[name] = pd.Series([np.asarray(v, dtype=float) for v in picked], dtype=object)
+        elif dtype == "string":
+            data[name] = pd.array(picked, dtype="string")
+        else:
+            data[name] = np.asarray(picked).astype(dtype, copy=False)
+    return pd.DataFrame(data, copy=False)  # the columns are new arrays: no copy needed
 
 
 #: A bound violation above this counts in ``violation_fraction`` [units of x].

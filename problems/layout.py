@@ -8,6 +8,8 @@ only then takes the step's views, and makes the step with :meth:`QPStep.trusted`
 
 from __future__ import annotations
 
+from operator import itemgetter
+
 import numba
 import numpy as np
 
@@ -57,18 +59,18 @@ class StepLayout:
         Number of (n, n) matrices in ``square``: 0 (none), or 2 plus the scratch ones.
     """
 
-    __slots__ = ("m", "n", "squares")
+    __slots__ = ("_shapes", "m", "n", "squares")
 
     def __init__(self, n: int, m: int, squares: int = 0) -> None:
         if squares == 1 or squares < 0:
             raise ValueError(f"StepLayout: squares must be 0 or >= 2 ([Q; dQ; ...]), got {squares}")
         self.n, self.m, self.squares = n, m, squares
+        self._shapes = ((squares, n, n) if squares else None, (2 + 2 * m, n), (2, m))
 
     def buffers(self) -> tuple[np.ndarray | None, np.ndarray, np.ndarray]:
         """New, writable (square, rows, rhs) for one step (square None without squares)."""
-        n, m = self.n, self.m
-        square = np.empty((self.squares, n, n)) if self.squares else None
-        return square, np.empty((2 + 2 * m, n)), np.empty((2, m))
+        square, rows, rhs = self._shapes
+        return None if square is None else np.empty(square), np.empty(rows), np.empty(rhs)
 
     def step(
         self,
@@ -90,9 +92,13 @@ class StepLayout:
         rhs.setflags(write=False)
         if square is not None:
             square.setflags(write=False)
-            Q, dQ, _ = _square_views(square)
-        p, dp, J, dJ, b, db = _views(rows, rhs)
-        return QPStep.trusted(t, Q, p, J, b, dQ, dp, dJ, db, finite_difference, "", exact, bounds)
+            Q, dQ = square[0], square[1]  # square_views(square)[:2]
+        m = self.m  # the views of views(rows, rhs), taken here: one call less a step
+        p, dp, J, dJ, b, db = rows[0], rows[1], rows[2 : 2 + m], rows[2 + m :], rhs[0], rhs[1]
+        mark = (self, square, rows, rhs, Q, bounds)  # for stacked_parts: what they view
+        return QPStep.trusted(
+            t, Q, p, J, b, dQ, dp, dJ, db, finite_difference, "", exact, bounds, mark
+        )
 
     def solve(
         self, t: float, buffers: tuple[np.ndarray, np.ndarray, np.ndarray]
@@ -110,3 +116,43 @@ def _solve_buffers(square, rows, rhs, tolerance):
     q_mat = square_views(square)[0]
     p, _, j_mat, _, b, _ = views(rows, rhs)
     return rank_checked_solve(q_mat, p, j_mat, b, tolerance)
+
+
+def stacked_parts(steps: list[QPStep]) -> tuple[np.ndarray, ...] | None:
+    """Q (K, n, n), p (K, n), J (K, m, n), b (K, m) of K steps that :meth:`StepLayout.step`
+    made with layouts of one shape, C-contiguous, and whether each is bounded (K,):
+    gathered from the steps' buffers (two arrays a step, three with squares, instead of
+    four fields); None when some step was made otherwise (a relaxed or noisy step, a
+    step made by hand)."""
+    marks = [step._cache.get("layout") for step in steps]
+    if None in marks:
+        return None
+    layouts = list(map(_LAYOUT, marks))
+    first = layouts[0]
+    shape = (first.n, first.m, first.squares)
+    if layouts.count(first) != len(layouts) and any(
+        (layout.n, layout.m, layout.squares) != shape for layout in layouts
+    ):
+        return None
+    m = first.m
+    rows, rhs = np.array(list(map(_ROWS, marks))), np.array(list(map(_RHS, marks)))
+    # the slices of views() and square_views(), along the stacked axis 0
+    p, J, b = rows[:, 0].copy(), np.ascontiguousarray(rows[:, 2 : 2 + m]), rhs[:, 0].copy()
+    if first.squares:
+        Q = np.array(list(map(_SQUARE, marks)))[:, 0].copy()
+    else:
+        fixed = list(map(_FIXED, marks))  # a fixed Q: the same frozen array at every step
+        ids = list(map(id, fixed))
+        if ids.count(ids[0]) == len(ids):
+            Q = np.broadcast_to(fixed[0], (len(steps), *fixed[0].shape)).copy()
+        else:
+            Q = np.array(fixed)
+    bounds = list(map(_BOUNDS, marks))
+    if bounds.count(None) == len(bounds):  # no step posed bounds
+        bounded = np.zeros(len(steps), dtype=bool)
+    else:
+        bounded = np.array([step.bounded for step in steps], dtype=bool)
+    return Q, p, J, b, bounded
+
+
+_LAYOUT, _SQUARE, _ROWS, _RHS, _FIXED, _BOUNDS = (itemgetter(i) for i in range(6))

@@ -11,9 +11,18 @@ Kinds (t in [s], vectors of the KKT size n+m unless the channel says otherwise):
 * ``random-uniform``: scale * U[0, 1) per component (the authors' "random", scale 0.1).
 * ``random-gaussian``: scale * N(0, 1) per component.
 
-The random kinds are a deterministic function of (seed, t): the same time gives the
-same sample whichever solver asks and in whatever order, so every solver sees identical
-data.
+The random kinds draw one sample per control period h (the noise's ``period``): the
+sample at time t is row k = round(t / h) of a counter-based stream defined by the seed,
+component i being 64-bit word i mod 4 of the Philox4x64-10 block (Salmon et al. 2011,
+numpy's ``Philox``) at counter (k, i // 4, 0, 0) under the key numpy's ``Philox(seed)``
+takes (:class:`numpy.random.SeedSequence`). A uniform is that word's top 53 bits times
+2^-53, as numpy's ``random()`` makes it; a gaussian is ``scipy.special.ndtri`` of the
+uniform (top 52 bits + 1/2) 2^-52 in (0, 1), one word per sample. So a sample is a pure
+function of (seed, k, i): the same time gives the same sample whichever solver or engine
+asks and in whatever order, a whole cell's rows come from one compiled call
+(:meth:`Noise.samples`) that :meth:`Noise.sample` reproduces bit for bit row by row,
+samples of a smaller size are the first components of the larger (the state channel's n
+are the rate channel's first n), and distinct seeds give independent streams.
 
 Channels, i.e. where DeltaN enters:
 
@@ -25,6 +34,7 @@ Channels, i.e. where DeltaN enters:
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -32,6 +42,7 @@ import numba
 import numpy as np
 
 from problems.errors import ConfigError
+from problems.philox import uniform_rows
 from problems.registry import Registry, suggestion
 from problems.step import QPStep
 
@@ -94,9 +105,27 @@ KINDS = {
     "constant": (1.0, "scale * [1, 2, ..., 9]"),
     "linear": (1.0, "scale * t * [1, ..., 1]"),
     "harmonic": (1.5, "scale * the authors' 9 sines and cosines of pi t / T"),
-    "random-uniform": (0.1, "scale * U[0, 1), seeded by (seed, t)"),
-    "random-gaussian": (0.1, "scale * N(0, 1), seeded by (seed, t)"),
+    "random-uniform": (0.1, "scale * U[0, 1), one sample per period from the seed's stream"),
+    "random-gaussian": (0.1, "scale * N(0, 1), one sample per period from the seed's stream"),
 }
+
+#: The random kinds' default sampling period [s]: the paper's 1 kHz control period.
+DEFAULT_PERIOD = 1e-3
+
+
+@functools.lru_cache(maxsize=256)
+def _key(seed: int) -> tuple[np.uint64, np.uint64]:
+    """The Philox key of a seed: the one numpy's ``Philox(seed)`` takes."""
+    k0, k1 = np.random.SeedSequence(seed).generate_state(2, np.uint64)
+    return k0, k1
+
+
+def _rows(times: np.ndarray, period: float) -> np.ndarray:
+    """The stream's row of each time (K,) [s]: round(t / period) (half to even), int64."""
+    rows = np.rint(times / period)
+    if not np.all(np.abs(rows) < 2.0**63):
+        raise ValueError(f"noise: times / period out of range (period {period} s)")
+    return rows.astype(np.int64)
 
 
 @dataclass(frozen=True)
@@ -114,11 +143,16 @@ class Noise:
     duration
         T [s] in the harmonic frequency w = pi t / T.
     seed
-        Seed of the random kinds.
+        Seed of the random kinds: the key of their stream (see the module docstring).
     vector
         For ``constant`` and ``linear``: the vector c (constant c, or c t) in place of
         the authors' pattern; it must have as many entries as the noise is sampled with
         (n + m on the rate and value channels, n on the state channel).
+    period
+        Sampling period h [s] of the random kinds: the sample at t is the stream's row
+        round(t / h), so one sample per control period (``bench.assembly.build`` passes
+        the scenario's period; default :data:`DEFAULT_PERIOD`, 1e-3 s). The other kinds
+        ignore it.
     """
 
     kind: str
@@ -127,51 +161,88 @@ class Noise:
     duration: float = 8.0
     seed: int = 0
     vector: tuple[float, ...] | None = None
+    period: float = DEFAULT_PERIOD
+
+    def __post_init__(self) -> None:
+        # What every posed step asks, worked out once (not fields: equality and the repr
+        # stay those of the fields). See perturbs_data, perturbs_state, label.
+        data = self.kind != "none" and self.channel != "state"
+        label = f"{self.kind} x{self.scale:g} on {self.channel}"
+        rate = self.channel == "rate"
+        state = self.kind != "none" and self.channel == "state"
+        for name, value in (("_data", data), ("_rate", rate), ("_state", state), ("_label", label)):
+            object.__setattr__(self, name, value)
 
     @property
     def perturbs_data(self) -> bool:
         """Whether the noise is added to posed steps (rate or value channel, not none)."""
-        return self.kind != "none" and self.channel != "state"
+        return self._data
 
     @property
     def perturbs_state(self) -> bool:
         """Whether the noise is added to the measured joint angles (state channel)."""
-        return self.kind != "none" and self.channel == "state"
+        return self._state
 
     def sample(self, t: float, size: int) -> np.ndarray:
-        """DeltaN(t), a vector of ``size`` components."""
+        """DeltaN(t) [units of the perturbed quantity], a vector of ``size``
+        components (t [s]); for the random kinds, row round(t / period) of the stream,
+        bit for bit the row :meth:`samples` gives at that time."""
         t = float(t)
-        if self.vector is not None and len(self.vector) != size:
-            raise ValueError(
-                f"noise {self.kind!r}: its vector has {len(self.vector)} entries, the step needs {size}"
-            )
-        if self.kind == "none":
-            base = np.zeros(size)
-        elif self.kind == "constant":
-            base = np.array(self.vector) if self.vector is not None else (np.arange(size) % 9 + 1.0)
-        elif self.kind == "linear":
-            base = t * (np.array(self.vector) if self.vector is not None else np.ones(size))
-        elif self.kind == "harmonic":
+        self._check_size(size)
+        if self.kind == "harmonic":
             return _harmonic(
                 t, self.duration, self.scale, size,
                 _HARMONIC_COEFFICIENT, _HARMONIC_IS_SINE, _HARMONIC_K,
             )  # fmt: skip
-        else:
-            # Key the generator on the time in integer nanoseconds, not on a call count.
-            rng = np.random.default_rng([self.seed, round(t * 1e9)])
-            base = rng.random(size) if self.kind == "random-uniform" else rng.standard_normal(size)
-        return self.scale * base
+        if self.kind.startswith("random"):
+            return self._random(np.array([t]), size)[0]
+        return self.scale * self._base(size, t)
 
     def samples(self, times: np.ndarray, size: int) -> np.ndarray:
         """DeltaN at each of the times (K,) [s]: (K, size), row k equal to
-        ``sample(times[k], size)`` (the harmonic kind in one compiled call)."""
+        ``sample(times[k], size)`` bit for bit (the harmonic and random kinds in one
+        compiled call, the others in a few numpy operations)."""
         times = np.asarray(times, dtype=float).reshape(-1)
+        self._check_size(size)
         if self.kind == "harmonic":
             return _harmonic_at(
                 times, self.duration, self.scale, size,
                 _HARMONIC_COEFFICIENT, _HARMONIC_IS_SINE, _HARMONIC_K,
             )  # fmt: skip
-        return np.array([self.sample(t, size) for t in times]).reshape(len(times), size)
+        if self.kind.startswith("random"):
+            return self._random(times, size)
+        # The arithmetic of sample, for all times: scale * (t * c) for linear.
+        base = self._base(size, times[:, None])
+        return self.scale * np.broadcast_to(base, (times.size, size))
+
+    def _check_size(self, size: int) -> None:
+        """ValueError when a vector of other than ``size`` entries was given."""
+        if self.vector is not None and len(self.vector) != size:
+            raise ValueError(
+                f"noise {self.kind!r}: its vector has {len(self.vector)} entries, the step needs {size}"
+            )
+
+    def _base(self, size: int, t):
+        """The unscaled none, constant or linear signal at t (a float, or a (K, 1)
+        column of times [s])."""
+        if self.kind == "none":
+            return np.zeros(size)
+        vector = np.array(self.vector) if self.vector is not None else None
+        if self.kind == "constant":
+            return vector if vector is not None else (np.arange(size) % 9 + 1.0)
+        return t * (vector if vector is not None else np.ones(size))  # linear
+
+    def _random(self, times: np.ndarray, size: int) -> np.ndarray:
+        """scale * the random kind's rows at the times (K,) [s]: (K, size), in one call."""
+        gaussian = self.kind == "random-gaussian"
+        out = np.empty((times.size, size))
+        uniform_rows(_rows(times, self.period), size, *_key(self.seed), gaussian, out)
+        if gaussian:
+            from scipy.special import ndtri  # its import costs: gaussian noise only
+
+            ndtri(out, out=out)
+        out *= self.scale
+        return out
 
     def apply_all(self, steps: list[QPStep]) -> list[QPStep]:
         """``[apply(step) for step in steps]`` (steps of one size), with the noise of all
@@ -196,28 +267,29 @@ class Noise:
         """The step with the noise at time t (default ``step.t``) added on the rate or
         value channel; unchanged for the state channel (see :meth:`perturb_state`).
         ``delta``: that noise, already sampled (a row of :meth:`samples`)."""
-        if not self.perturbs_data:
+        if not self._data:
             return step
-        n = step.n
+        size = step.Q.shape[0] + step.J.shape[0]
         if delta is None:
-            delta = self.sample(step.t if t is None else t, n + step.m)
-        elif delta.shape != (n + step.m,):
-            raise ValueError(f"noise {self.kind!r}: delta must have shape ({n + step.m},)")
-        rate = self.channel == "rate"
-        top, bottom = (step.dp, step.db) if rate else (step.p, step.b)
-        out = np.empty(n + step.m)
-        _perturbed(top, bottom, delta, out)
+            delta = self.sample(step.t if t is None else t, size)
+        elif delta.shape != (size,):
+            raise ValueError(f"noise {self.kind!r}: delta must have shape ({size},)")
+        out = np.empty(size)
+        if self._rate:
+            _perturbed(step.dp, step.db, delta, out)
+        else:
+            _perturbed(step.p, step.b, delta, out)
         out.setflags(write=False)
-        return step.with_noise(self.label, rate, out)
+        return step.with_noise(self._label, self._rate, out)
 
     @property
     def label(self) -> str:
         """How a noisy step names its noise, e.g. "harmonic x1.5 on rate"."""
-        return f"{self.kind} x{self.scale:g} on {self.channel}"
+        return self._label
 
     def perturb_state(self, q: np.ndarray, t: float) -> np.ndarray:
         """Measured joint angles: q + DeltaN(t)[:n] on the state channel, else q."""
-        if not self.perturbs_state:
+        if not self._state:
             return q
         return q + self.sample(t, q.shape[0])
 
@@ -231,6 +303,7 @@ def _factory(kind: str):
         duration: float = 8.0,
         seed: int = 0,
         vector: list[float] | tuple[float, ...] | None = None,
+        period: float = DEFAULT_PERIOD,
     ) -> Noise:
         scale = default_scale if scale is None else float(scale)
         if vector is not None:
@@ -255,7 +328,10 @@ def _factory(kind: str):
             raise ConfigError(f"noise {kind!r}: duration must be > 0 s, got {duration}")
         if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
             raise ConfigError(f"noise {kind!r}: seed must be a non-negative integer, got {seed!r}")
-        return Noise(kind, scale, channel, duration, int(seed), vector)
+        period = float(period)
+        if not np.isfinite(period) or period <= 0:
+            raise ConfigError(f"noise {kind!r}: period must be > 0 s, got {period}")
+        return Noise(kind, scale, channel, duration, int(seed), vector, period)
 
     return make
 
@@ -278,11 +354,14 @@ def load(
     duration: float = 8.0,
     seed: int = 0,
     vector: list[float] | tuple[float, ...] | None = None,
+    period: float = DEFAULT_PERIOD,
 ) -> Noise:
-    """A noise by kind; ``scale`` None takes the authors' scale for that kind."""
+    """A noise by kind; ``scale`` None takes the authors' scale for that kind; ``period``
+    [s]: the random kinds' sampling period (the control period)."""
     return REGISTRY.load(
-        kind, scale=scale, channel=channel, duration=duration, seed=seed, vector=vector
-    )
+        kind, scale=scale, channel=channel, duration=duration, seed=seed, vector=vector,
+        period=period,
+    )  # fmt: skip
 
 
 def names() -> list[str]:

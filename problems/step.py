@@ -10,7 +10,8 @@ dA = [[dQ, dJ'], [dJ, 0]], dZ = [-dp; db] (docs/model.md section 1).
 A step is made in one of two ways: the checked constructor ``QPStep(...)``, or the one
 trusted constructor :meth:`QPStep.trusted`, which schemes reach through
 :class:`problems.layout.StepLayout` (buffers filled by compiled kernels, whose layout is
-defined there only) and noise through :meth:`QPStep.with_noise`.
+defined there only) and noise through :meth:`QPStep.with_noise` (a trusted step's
+fields with two arrays replaced: what ``trusted`` would make of them, made directly).
 """
 
 from __future__ import annotations
@@ -149,6 +150,7 @@ class QPStep:
         noise: str = "",
         exact: tuple[np.ndarray, np.ndarray] | None = None,
         bounds: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None,
+        layout: tuple | None = None,
     ) -> QPStep:
         """The one trusted constructor: the arrays must pass :meth:`check` (right shapes,
         finite, Q symmetric, read-only) and are not checked unless :data:`CHECK_STEPS`.
@@ -156,40 +158,52 @@ class QPStep:
         ``exact``: (x, lam) of this very (Q, p, J, b) when the caller solved it already
         (what :meth:`exact` then returns without solving again; unbounded steps only).
         ``bounds``: (lb, ub, dlb, dub), read-only; None for an unbounded step.
+        ``layout``: what :class:`problems.layout.StepLayout` knows of the buffers the
+        arrays view (kept for :func:`problems.layout.stacked_parts`); None otherwise.
         """
         if bounds is None:
-            lb, ub, dlb, dub = unbounded(Q.shape[0])
+            n = Q.shape[0]
+            lb, ub, dlb, dub = _UNBOUNDED[n] if n in _UNBOUNDED else unbounded(n)
             cache = {"bounded": False}  # known here: solvers ask it inside their timers
         else:
             lb, ub, dlb, dub = bounds
             cache = {"bounded": bool(np.isfinite(lb).any() or np.isfinite(ub).any())}
         if exact is not None:
             cache["exact"] = _frozen(*exact)
-        step = object.__new__(cls)
-        step.__dict__.update(
-            t=t, Q=Q, p=p, J=J, b=b, dQ=dQ, dp=dp, dJ=dJ, db=db,
-            finite_difference=finite_difference, noise=noise, lb=lb, ub=ub, dlb=dlb, dub=dub,
-            _cache=cache,
-        )  # fmt: skip
+        if layout is not None:
+            cache["layout"] = layout
+        step = _new(cls)
+        _set(step, "__dict__", {
+            "t": t, "Q": Q, "p": p, "J": J, "b": b, "dQ": dQ, "dp": dp, "dJ": dJ, "db": db,
+            "finite_difference": finite_difference, "noise": noise,
+            "lb": lb, "ub": ub, "dlb": dlb, "dub": dub, "_cache": cache,
+        })  # fmt: skip
         if CHECK_STEPS:
             step.check()
         return step
 
     def with_noise(self, label: str, rate: bool, values: np.ndarray) -> QPStep:
         """This step with [dp; db] (``rate``) or else [p; b] replaced by ``values``
-        (n + m,) and the noise label ``label`` (what a Noise makes, through
-        :meth:`trusted`). ``values`` must be read-only, and so must the array it views
-        (e.g. a row of a frozen (K, n + m) array)."""
+        (n + m,) and the noise label ``label`` (what a Noise makes): the step
+        :meth:`trusted` would make of these arrays, checked likewise only under
+        :data:`CHECK_STEPS`, and with nothing of this step's cache but ``bounded``.
+        ``values`` must be read-only, and so must the array it views (e.g. a row of a
+        frozen (K, n + m) array)."""
         n = self.Q.shape[0]
-        top, bottom = values[:n], values[n:]
+        # A copy of this step's fields with the two replaced (on the path of every noisy
+        # step: cheaper than passing them all to trusted()).
+        fields = self.__dict__.copy()
         if rate:
-            p, b, dp, db = self.p, self.b, top, bottom
+            fields["dp"], fields["db"] = values[:n], values[n:]
         else:
-            p, b, dp, db = top, bottom, self.dp, self.db
-        return type(self).trusted(
-            self.t, self.Q, p, self.J, b, self.dQ, dp, self.dJ, db, self.finite_difference, label,
-            bounds=self.bounds if self.bounded else None,
-        )  # fmt: skip
+            fields["p"], fields["b"] = values[:n], values[n:]
+        fields["noise"] = label
+        fields["_cache"] = {"bounded": self.bounded}
+        step = _new(type(self))
+        _set(step, "__dict__", fields)
+        if CHECK_STEPS:
+            step.check()
+        return step
 
     def check(self) -> None:
         """Raise ValueError naming the first defect: an array that is not a float array
@@ -341,6 +355,9 @@ def _size(value, name: str, axis: int) -> int:
         got = shape if isinstance(value, np.ndarray) else type(value).__name__
         raise ValueError(f"QPStep.{name}: expected a 2-d array, got {got}")
     return shape[axis]
+
+
+_new, _set = object.__new__, object.__setattr__  # a step made without __init__ (trusted)
 
 
 def _frozen(*arrays: np.ndarray) -> tuple[np.ndarray, ...]:

@@ -20,7 +20,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from bench.perf import harness, micro, output, scaling
+from bench.perf import engine_figures, harness, micro, output, scaling
 from bench.perf.scaling import slopes
 from bench.perf.timing import Figure, interleaved
 
@@ -29,7 +29,7 @@ __all__ = ["FIGURES", "PERF_DIR", "Figure", "interleaved", "main", "slopes"]
 PERF_DIR = "perf"
 
 #: Every figure's key, in the order of perf.csv (that of bench.perf.targets.TARGETS).
-FIGURES = micro.FIGURES + harness.FIGURES + scaling.FIGURES
+FIGURES = micro.FIGURES + harness.FIGURES + engine_figures.FIGURES + scaling.FIGURES
 
 
 def main(out: str | Path, cores: bool = True) -> list[Figure]:
@@ -37,7 +37,7 @@ def main(out: str | Path, cores: bool = True) -> list[Figure]:
     directory = Path(out) / PERF_DIR
     directory.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
-    figures = micro.micro_figures() + harness.harness_figures()
+    figures = micro.micro_figures() + harness.harness_figures() + engine_figures.compiled_figures()
     steps = scaling.scaling_steps()
     dof = scaling.scaling_dof()
     fitted = slopes(dof)
@@ -45,6 +45,8 @@ def main(out: str | Path, cores: bool = True) -> list[Figure]:
     figures += scaling.cores_figures(core_rows)
     figures.append(scaling.memory_figure())  # after the pool runs: their workers count
     figures.append(scaling.steps_figure(steps))
+    figures += engine_figures.committed_figures()
+    figures.sort(key=lambda figure: FIGURES.index(figure.key))  # perf.csv's order
     output.write_csv(directory / "scaling_steps.csv", steps)
     output.write_csv(directory / "scaling_dof.csv", dof)
     output.write_csv(directory / "scaling_cores.csv", core_rows)

@@ -1,6 +1,7 @@
 """The micro figures: one call of the suite's code against a hand-written baseline.
 
-* posing a step / the bare Pinocchio calls it needs (both schemes),
+* posing a step with its rate noise, as the closed loop does / the bare Pinocchio calls
+  it needs (both schemes),
 * one neural step (Euler, power-sigmoid) / one numpy 9x9 solve (Z-RNN, IE-RNN),
 * on bounded steps whose bounds bind: the LVI network's step / a Z-RNN step (both at one
   Euler substep; and, reported, at the limits matrix's 150 substeps), and each NCP
@@ -18,6 +19,7 @@ from collections.abc import Callable
 import numpy as np
 
 import solvers
+from bench.assembly import Problem, pose
 from bench.perf import baselines
 from bench.perf.timing import Figure, interleaved
 from bench.perf.workload import cycling, fresh_steps, problem
@@ -77,17 +79,28 @@ def _solving(solver, steps: list[QPStep]) -> Callable[[], None]:
     return call
 
 
+def posing(scheme_name: str) -> tuple[Callable[[], object], Callable[[], None]]:
+    """(pose + noise, bare Pinocchio calls) of one closed-loop step of ``scheme_name``:
+    :func:`bench.assembly.pose` as the closed loop calls it, the clean step posed at
+    (q, dq, ddq) and the first experiment's rate noise (harmonic x1.5), pre-sampled for
+    the cell as the loop's is, added; and the Pinocchio calls that step needs."""
+    robot, scheme = problem(scheme_name)
+    q, dq, ddq = robot.q0 + 0.1, np.full(robot.n, 0.1), np.full(robot.n, 0.2)
+    harmonic = noise.load("harmonic", scale=1.5, channel="rate")
+    posed = Problem(robot, scheme, harmonic, robot.q0.copy())
+    delta = harmonic.samples(np.arange(2001) * 1e-3, scheme.n + scheme.m)[1000]  # t = 1 s
+
+    def call():
+        return pose(posed, 1.0, q, dq, ddq, delta)
+
+    return call, baselines.bare_pinocchio(scheme_name, robot, q, dq, ddq)
+
+
 def pose_figures() -> list[Figure]:
     out = []
     for key, scheme_name in POSE.items():
-        robot, scheme = problem(scheme_name)
-        q, dq, ddq = robot.q0 + 0.1, np.full(robot.n, 0.1), np.full(robot.n, 0.2)
-        times = interleaved(
-            {
-                "pose": (lambda s=scheme, q=q, dq=dq, ddq=ddq: s.pose(1.0, q, dq, ddq)),
-                "bare": baselines.bare_pinocchio(scheme_name, robot, q, dq, ddq),
-            }
-        )
+        call, bare = posing(scheme_name)
+        times = interleaved({"pose": call, "bare": bare})
         out.append(Figure(key, times["pose"], times["bare"]))
     return out
 

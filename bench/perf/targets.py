@@ -28,9 +28,10 @@ CORES_TASK_S = 0.6
 #: Length [s] of the closed-loop task whose wall time is compared with real time.
 CLOSED_LOOP_TASK_S = 8.0
 
-#: Target [s] of the default run's wall time (`ndqp run paper --jobs 2`, issue 7): the
-#: report compares the run's own elapsed time with it (``ndqp perf`` does not run it).
-DEFAULT_RUN_S = 180.0
+#: Target [s] of the default run's wall time (`ndqp run paper --jobs 2`; issue 7 set
+#: 180 s, issue 18 90 s): the report compares the run's own elapsed time with it, and
+#: ``ndqp perf`` prints the committed run's (it does not run it).
+DEFAULT_RUN_S = 90.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -69,8 +70,16 @@ _T = Target
 #: key -> target, in the order of perf.csv. Every row is current (see the module text).
 TARGETS: dict[str, Target] = {
     # micro figures (bench/perf/micro.py)
-    "pose-repetitive-motion": _T("pose repetitive-motion / bare Pinocchio calls", 2.0),
-    "pose-hybrid-torque": _T("pose hybrid-torque / bare Pinocchio calls", 2.0),
+    "pose-repetitive-motion": _T(
+        "pose repetitive-motion + rate noise (bench.assembly.pose) / bare Pinocchio calls",
+        3.0,
+        issue=18,
+    ),
+    "pose-hybrid-torque": _T(
+        "pose hybrid-torque + rate noise (bench.assembly.pose) / bare Pinocchio calls",
+        2.0,
+        issue=18,
+    ),
     "step-z-rnn": _T("z-rnn step / numpy 9x9 solve", 3.0),
     "step-ie-rnn": _T("ie-rnn step / numpy 9x9 solve", 3.0),
     "step-lvi-pdnn": _T(
@@ -119,11 +128,56 @@ TARGETS: dict[str, Target] = {
         issue=14,
     ),
     # harness figures (bench/perf/harness.py)
-    "harness-overhead": _T("harness overhead per lockstep step / exact solve", 1.0),
+    "harness-overhead": _T(
+        "lockstep time per step (exact) - reference solve - timed solve calls / exact solve",
+        1.0,
+        issue=18,
+    ),
     "closed-loop-real-time": _T(
         f"closed-loop {CLOSED_LOOP_TASK_S:g} s task at 1 kHz with ie-rnn: "
         f"wall time / {CLOSED_LOOP_TASK_S:g} s",
         0.02,
+    ),
+    # compiled-engine figures and the committed runs' own (bench/perf/engine_figures.py)
+    "compiled-real-time-repetitive-motion": _T(
+        f"compiled engine: closed-loop {CLOSED_LOOP_TASK_S:g} s repetitive-motion task with "
+        f"ie-rnn, metrics and tables included: wall time / {CLOSED_LOOP_TASK_S:g} s",
+        0.004,
+        issue=18,
+    ),
+    "compiled-real-time-hybrid-torque": _T(
+        f"compiled engine: closed-loop {CLOSED_LOOP_TASK_S:g} s hybrid-torque task with "
+        f"ie-rnn, metrics and tables included: wall time / {CLOSED_LOOP_TASK_S:g} s",
+        0.01,
+        issue=18,
+    ),
+    "compiled-step-repetitive-motion": _T(
+        "compiled engine: time per repetitive-motion step (whole loop) / bare Pinocchio calls",
+        1.0,
+        issue=18,
+    ),
+    "compiled-step-hybrid-torque": _T(
+        "compiled engine: time per hybrid-torque step (whole loop) / bare Pinocchio calls",
+        1.0,
+        issue=18,
+    ),
+    "montecarlo-wall": _T(
+        "montecarlo matrix, 2 cores: wall time [s] (committed run's meta.json)",
+        360.0,
+        "s",
+        issue=18,
+    ),
+    "montecarlo-memory": _T(
+        "montecarlo matrix: peak memory, parent + workers x largest worker [MB] (meta.json)",
+        2048.0,
+        "MB",
+        issue=18,
+    ),
+    "default-run-wall": _T(
+        "default run (make run: paper matrix, 2 cores): wall time [s] (results/latest meta.json)",
+        DEFAULT_RUN_S,
+        "s",
+        issue=18,
     ),
     # scaling figures (bench/perf/scaling.py)
     "speed-up-2-workers": _T(

@@ -11,6 +11,15 @@ from problems.errors import ConfigError
 from problems.limits import JointLimits
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+# Pinocchio's functions a scheme calls at every step, looked up once.
+_JACOBIANS_RATE = pin.computeJointJacobiansTimeVariation
+_FRAME_PLACEMENT = pin.updateFramePlacement
+_FRAME_JACOBIAN = pin.getFrameJacobian
+_FRAME_JACOBIAN_RATE = pin.getFrameJacobianTimeVariation
+_RNEA_DERIVATIVES = pin.computeRNEADerivatives
+_CORIOLIS = pin.computeCoriolisMatrix
+_FORWARD_KINEMATICS = pin.forwardKinematics
+_CLASSICAL_ACCELERATION = pin.getFrameClassicalAcceleration
 
 
 class PointKinematics(NamedTuple):
@@ -143,11 +152,11 @@ class Robot:
         (6, n), world-aligned, rows 0-2 linear (the position's J = dF/dq [m/rad] and
         dJ/dt [m/(rad s)])."""
         model, data, frame = self.model, self.data, self.frame_id
-        pin.computeJointJacobiansTimeVariation(model, data, q, dq)
+        _JACOBIANS_RATE(model, data, q, dq)
         return (
-            pin.updateFramePlacement(model, data, frame).translation,
-            pin.getFrameJacobian(model, data, frame, _LWA),
-            pin.getFrameJacobianTimeVariation(model, data, frame, _LWA),
+            _FRAME_PLACEMENT(model, data, frame).translation,
+            _FRAME_JACOBIAN(model, data, frame, _LWA),
+            _FRAME_JACOBIAN_RATE(model, data, frame, _LWA),
         )
 
     def dynamics_terms(
@@ -159,16 +168,16 @@ class Robot:
         acceleration), its partial derivatives (n, n) [N m/rad, N m s/rad], and
         Pinocchio's Coriolis matrix C(q, dq) (n, n), for which dM/dt = C + C'."""
         model, data = self.model, self.data
-        bias_dq, bias_ddq, mass_upper = pin.computeRNEADerivatives(model, data, q, dq, self._zero)
+        bias_dq, bias_ddq, mass_upper = _RNEA_DERIVATIVES(model, data, q, dq, self._zero)
         bias = data.tau
-        return mass_upper, bias, bias_dq, bias_ddq, pin.computeCoriolisMatrix(model, data, q, dq)
+        return mass_upper, bias, bias_dq, bias_ddq, _CORIOLIS(model, data, q, dq)
 
     def drift(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """dJ dq at (q [rad], dq [rad/s]): the end-effector acceleration at zero joint
         acceleration, (3,) [m/s^2]."""
         model, data, frame = self.model, self.data, self.frame_id
-        pin.forwardKinematics(model, data, q, dq, self._zero)
-        return pin.getFrameClassicalAcceleration(model, data, frame, _LWA).linear
+        _FORWARD_KINEMATICS(model, data, q, dq, self._zero)
+        return _CLASSICAL_ACCELERATION(model, data, frame, _LWA).linear
 
     # -- kinematics -------------------------------------------------------------------
 

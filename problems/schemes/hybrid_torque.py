@@ -26,6 +26,7 @@ from problems.limits import DEFAULT_LIMIT_GAIN, JointLimits, acceleration_bounds
 from problems.paths import Path
 from problems.robots import Robot
 from problems.schemes.base import Scheme, check_gain
+from problems.schemes.repetitive_motion import packed_path, path_table
 from problems.step import QPStep
 
 #: Time step of the central difference of dJ dq along the motion [s].
@@ -54,6 +55,19 @@ def _tmatmul(a, b):
         for j in range(b.shape[1]):
             for k in range(a.shape[0]):
                 out[i, j] += a[k, i] * b[k, j]
+    return out
+
+
+@_jit
+def _shifted(q, dq, ddq, eps):
+    """[q + eps dq; dq + eps ddq; q - eps dq; dq - eps ddq] (4, n): the states ahead of and
+    behind (q, dq) along the motion, as numpy's q + eps * dq etc. give them."""
+    out = np.empty((4, q.size))
+    for i in range(q.size):
+        out[0, i] = q[i] + eps * dq[i]
+        out[1, i] = dq[i] + eps * ddq[i]
+        out[2, i] = q[i] - eps * dq[i]
+        out[3, i] = dq[i] - eps * ddq[i]
     return out
 
 
@@ -179,6 +193,7 @@ class HybridTorque(Scheme):
         self.xi2 = check_gain(self.name, "xi2", xi2)
         self._gains = np.array([self.mu, self.alpha, self.beta, self.xi1, self.xi2])
         self._layout = StepLayout(robot.n, self.m, squares=3)  # [Q; dQ; M]
+        self._path = packed_path(path)
         # Whether the limits bound x at all (a chain's own limits do not): if not, the
         # step's unbounded solution is still its exact one.
         self._bounding = limits is not None and bool(
@@ -204,7 +219,8 @@ class HybridTorque(Scheme):
         the step's exact solution only when the step has no finite bound)."""
         robot, layout = self.robot, self._layout
         q, dq = robot.joint_vector(q), robot.joint_vector(dq)
-        path = self.path.table(t)
+        packed = self._path  # the path's compiled table in one short call, where it has one
+        path = self.path.table(t) if packed is None else path_table(float(t), packed)
         position, jac, jac_rate = robot.kinematics_terms(q, dq)
         mass, bias, bias_dq, bias_ddq, coriolis = robot.dynamics_terms(q, dq)
         out = layout.buffers()
@@ -219,8 +235,9 @@ class HybridTorque(Scheme):
         else:
             ddq = robot.joint_vector(ddq)
         eps = DRIFT_RATE_EPS
-        ahead = robot.drift(q + eps * dq, dq + eps * ddq).copy()
-        behind = robot.drift(q - eps * dq, dq - eps * ddq)
+        shifted = _shifted(q, dq, ddq, eps)  # q +- eps dq, dq +- eps ddq in one call
+        ahead = robot.drift(shifted[0], shifted[1]).copy()
+        behind = robot.drift(shifted[2], shifted[3])
         _rate_terms(
             q, dq, ddq, bias, bias_dq, bias_ddq, coriolis, ahead, behind, eps, path,
             self._gains, out,

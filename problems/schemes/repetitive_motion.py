@@ -16,6 +16,7 @@ import math
 import numba
 import numpy as np
 
+from problems import paths
 from problems.errors import ConfigError
 from problems.layout import StepLayout, views
 from problems.limits import DEFAULT_LIMIT_GAIN, JointLimits, velocity_bounds
@@ -50,6 +51,35 @@ def terms(q, dq, q_ref, position, jac6, jac6_rate, path, kappa, w, drift_rate, r
         b[i] = dr + w * (r - position[i])
         db[i] = ddr + w * (dr - drift)
     return True
+
+
+@numba.njit(cache=True, nogil=True)
+def _terms_at(t, q, dq, position, jac6, jac6_rate, params, path, rows, rhs):
+    """:func:`terms` with the path's table computed here, at t [s] (one compiled call in
+    place of two): ``params`` = [q_ref (n), kappa, W, drift_rate (1 or 0)] and ``path`` =
+    [curve code, duration, size, start (2), origin (3)], the arguments of the path's
+    compiled table (a path among :data:`problems.paths.CURVES`)."""
+    n = q.size
+    table = path_table(t, path)
+    kappa, w, drift_rate = params[n], params[n + 1], params[n + 2] != 0.0
+    return terms(q, dq, params[:n], position, jac6, jac6_rate, table, kappa, w, drift_rate,
+                 rows, rhs)  # fmt: skip
+
+
+def packed_path(path: Path) -> np.ndarray | None:
+    """[curve code, duration, size, start (2), origin (3)] of a path whose table is
+    compiled (:func:`_terms_at`'s and :func:`path_table`'s ``path``); None for any other
+    path. Both schemes pose with it."""
+    if path._code < 0:
+        return None
+    return np.concatenate([[path._code, path.duration, path.size], path._start, path.origin])
+
+
+@numba.njit(cache=True, nogil=True)
+def path_table(t, path):
+    """``Path.table(t)``, the (4, 3) table R, dR, ddR, dddR at t [s], of a path packed by
+    :func:`packed_path` (the same compiled table, in a call of two arguments)."""
+    return paths._known_derivatives(int(path[0]), t, path[1], path[2], path[3:5], path[5:8])
 
 
 class RepetitiveMotion(Scheme):
@@ -111,6 +141,11 @@ class RepetitiveMotion(Scheme):
         self._identity.setflags(write=False)
         self._zero.setflags(write=False)
         self._layout = StepLayout(robot.n, self.m)  # Q = I and dQ = 0 are shared
+        # The kernel's arguments, packed once (the scheme's parameters are fixed once made).
+        self._params = np.concatenate(
+            [self.q_ref, [self.kappa, self.feedback, 1.0 if drift_rate else 0.0]]
+        )
+        self._path = packed_path(path)
 
     def params(self) -> dict[str, float]:
         return {
@@ -123,19 +158,26 @@ class RepetitiveMotion(Scheme):
     def pose(
         self, t: float, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray | None = None
     ) -> QPStep:
-        robot, layout = self.robot, self._layout
+        robot, layout, t = self.robot, self._layout, float(t)
         q, dq = robot.joint_vector(q), robot.joint_vector(dq)
         position, jac, jac_rate = robot.kinematics_terms(q, dq)
         buffers = layout.buffers()
-        if not terms(
-            q, dq, self.q_ref, position, jac, jac_rate, self.path.table(t),
-            self.kappa, self.feedback, self.drift_rate, buffers[1], buffers[2],
-        ):  # fmt: skip
+        _, rows, rhs = buffers
+        if self._path is not None:
+            params, path = self._params, self._path
+            finite = _terms_at(t, q, dq, position, jac, jac_rate, params, path, rows, rhs)
+        else:  # a path of the user's: its table from Python
+            finite = terms(
+                q, dq, self.q_ref, position, jac, jac_rate, self.path.table(t),
+                self.kappa, self.feedback, self.drift_rate, rows, rhs,
+            )  # fmt: skip
+        if not finite:
             raise ValueError(f"{self.name}: the joint state is not finite (q={q}, dq={dq})")
         if self.limits is None:  # the call as it was before limits existed
-            return self._posed(layout.step(float(t), buffers, self._identity, self._zero))
+            step = layout.step(t, buffers, self._identity, self._zero)
+            return step if self.relax is None else self._posed(step)
         bounds = velocity_bounds(self.limits, self.limit_gain, q, dq)
-        step = layout.step(float(t), buffers, self._identity, self._zero, bounds=bounds)
+        step = layout.step(t, buffers, self._identity, self._zero, bounds=bounds)
         return self._posed(step)
 
     def advance(

@@ -189,7 +189,8 @@ def test_files(tmp_path):
     with pytest.raises(ConfigError, match="not valid TOML"):
         matrix.load(bad)
     with pytest.raises(
-        ConfigError, match="not found: give a TOML file or one of: full, limits, paper, quick"
+        ConfigError,
+        match="not found: give a TOML file or one of: full, limits, montecarlo, paper, quick, seeds",
     ):
         matrix.load(tmp_path / "missing.toml")
     binary = tmp_path / "binary.toml"

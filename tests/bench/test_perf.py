@@ -5,6 +5,7 @@ not judged here; the script itself runs in the slow test)."""
 from __future__ import annotations
 
 import csv
+import json
 import time
 import tomllib
 from pathlib import Path
@@ -14,7 +15,8 @@ import pytest
 
 import solvers
 from bench import perf
-from bench.perf import baselines, harness, micro, output, scaling
+from bench.job import run_job
+from bench.perf import baselines, engine_figures, harness, micro, output, scaling
 from bench.perf.targets import HIGHER, LOWER, TARGETS
 from bench.perf.workload import fresh_steps
 from problems.bounded import bounded_solution
@@ -89,7 +91,8 @@ def test_scaling_figures_from_rows():
     assert memory.key == "peak-memory" and memory.value > 0
     made = {speedup.key, dask.key, exponent.key, memory.key}
     assert made == set(scaling.FIGURES)
-    assert set(harness.FIGURES) | set(micro.FIGURES) | made == set(TARGETS)
+    engine = set(engine_figures.FIGURES)
+    assert set(harness.FIGURES) | set(micro.FIGURES) | engine | made == set(TARGETS)
 
 
 def test_writers_produce_perf_csv_and_md(tmp_path):
@@ -105,7 +108,7 @@ def test_writers_produce_perf_csv_and_md(tmp_path):
     assert list(rows[0]) == ["figure", "value", "baseline", "ratio", "target", "met"]
     assert [r["figure"] for r in rows] == [f.figure for f in figures]
     assert [r["met"] for r in rows] == ["yes", "yes", "reported"]
-    assert [r["target"] for r in rows] == ["2", "2048", ""]
+    assert [r["target"] for r in rows] == ["3", "2048", ""]
     assert rows[0]["ratio"] == "2"
     lines = (tmp_path / "perf.md").read_text(encoding="utf-8").splitlines()
     cells = [[c.strip() for c in line.strip("|").split("|")] for line in lines[:5]]
@@ -261,3 +264,43 @@ def test_perf_script_runs(tmp_path):
     assert all(f.met in ("yes", "no", "reported") for f in figures)
     for name in ("perf.csv", "perf.md", "scaling_steps.csv", "scaling_dof.csv", "scaling_dof.png"):
         assert (tmp_path / "perf" / name).is_file(), name
+
+
+def test_committed_figures_read_the_runs_own_records(tmp_path, monkeypatch):
+    (tmp_path / "montecarlo").mkdir()
+    (tmp_path / "montecarlo" / "meta.json").write_text(
+        json.dumps({"elapsed_s": 300.0, "peak_rss_mb": {"bound": 900.0}})
+    )
+    monkeypatch.setattr(engine_figures, "RESULTS", tmp_path)
+    wall, memory, default = engine_figures.committed_figures()
+    assert (wall.key, wall.value, wall.met) == ("montecarlo-wall", 300.0, "yes")
+    assert (memory.value, memory.met) == (900.0, "yes")
+    assert default.key == "default-run-wall" and np.isnan(default.value) and default.met == "no"
+
+
+def test_compiled_figure_job_runs_on_the_compiled_engine():
+    (output,) = run_job(engine_figures.compiled_job("repetitive-motion", duration=0.05))
+    assert output.summary["engine"] == "compiled" and output.summary["rollout_us_per_step"] > 0
+
+
+@pytest.mark.parametrize("scheme", sorted(micro.POSE.values()))
+def test_the_pose_figure_times_the_closed_loops_pose_with_its_rate_noise(scheme):
+    """bench.assembly.pose of the clean step and its rate noise (pre-sampled), as the
+    closed loop calls it: the noisy step is the clean one with dZ perturbed."""
+    call, bare = micro.posing(scheme)
+    clean, noisy = call()
+    bare()
+    assert noisy.noise == "harmonic x1.5 on rate" and clean.noise == ""
+    for name in ("Q", "p", "J", "b", "dQ", "dJ"):
+        assert getattr(noisy, name) is getattr(clean, name)
+    assert not np.array_equal(noisy.dp, clean.dp) and not np.array_equal(noisy.db, clean.db)
+
+
+def test_harness_overhead_leaves_out_the_reference_and_the_timed_solves():
+    (out,) = run_job(harness.job("lockstep", ["exact"], 0.05))
+    steps = out.summary["steps"]
+    solve = float(np.nanmean(out.steps["solve_s"]))
+    wall = steps * 20e-6
+    overhead = harness.lockstep_overhead(out, wall, 4e-6)
+    assert overhead == pytest.approx(20e-6 - 4e-6 - solve)
+    assert 0 < harness.reference_solve() < 1e-3
