@@ -156,6 +156,12 @@ class Solver(ABC):
         """Convert ``step`` to the backend's input format (outside any timer)."""
         return None
 
+    def compiled_step(self) -> tuple[int, np.ndarray] | None:
+        """This solver's allocation-free compiled step for the compiled engine, a
+        :class:`solvers.compiled.CompiledStep` (code, params), or None when it has none
+        (the default: the engine runs such a solver on the reference loop)."""
+        return None
+
     def solve(self, step: QPStep, h: float, prepared: Any = NOT_PREPARED) -> Result:
         """Solve ``step``; a neural solver also advances its dynamics by h [s].
 

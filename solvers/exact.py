@@ -28,6 +28,21 @@ class ExactKKT(Solver):
     def version(self) -> str:
         return package_version("numba")
 
+    def compiled_step(self) -> tuple[int, Any] | None:
+        """The compiled step (:class:`solvers.compiled.CompiledStep`) of unbounded steps:
+        code EXACT, params [RANK_TOLERANCE], the rank-checked KKT solve of :meth:`_solve`;
+        None for a subclass that solves, resets or prepares in its own way."""
+        import numpy as np
+
+        from problems.kkt import RANK_TOLERANCE
+        from solvers import compiled
+
+        cls = type(self)
+        own = ("_solve", "solve", "reset", "prepare")
+        if any(getattr(cls, name) is not getattr(ExactKKT, name) for name in own):
+            return None
+        return compiled.CompiledStep(compiled.EXACT, np.array([RANK_TOLERANCE]))
+
     def _solve(self, step: QPStep, h: float, prepared: Any) -> Result:
         if step.bounded:
             from problems.bounded import bounded_solution  # imports ProxQP: bounded only

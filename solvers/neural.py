@@ -215,6 +215,20 @@ class ZRNN(Solver):
         n = step.n
         return Result(output[:n], output[n:], "ok", iterations=self.substeps)
 
+    def compiled_step(self) -> tuple[int, np.ndarray] | None:
+        """The compiled step (:class:`solvers.compiled.CompiledStep`): code NEURAL, params
+        ``_params()`` then divergence_bound and phi'(0) (:data:`solvers.compiled.NEURAL_PARAMS`),
+        the arithmetic of :meth:`_solve`; None for a subclass with dynamics of its own (its
+        own ``_solve``, ``reset`` or ``_params``, e.g. the NCP solvers)."""
+        from solvers import compiled
+
+        cls = type(self)
+        own = ("_solve", "reset", "_params", "_stability_violation")
+        if any(getattr(cls, name) is not getattr(ZRNN, name) for name in own):
+            return None
+        extra = [float(self.divergence_bound), float(self._slope0)]
+        return compiled.CompiledStep(compiled.NEURAL, np.append(self._params(), extra))
+
     def _stability_violation(self, t: float, h: float) -> str:
         """Why the integration is unstable over [t, t + h], or "" when it is not.
 
