@@ -7,8 +7,8 @@ x_err or solve time). Each is run serially for a few hundredths of a second of t
 reported; write_report must succeed with no RuntimeWarning (numpy's empty or all-NaN
 reductions, divisions by zero) and no UserWarning (matplotlib's log axes with nothing
 positive), and report.md must hold its headline and, for the main cells, the figures and
-the appendix with one row per cell. Derandomized and with no example database, so that
-every launch (CI or not) draws the same examples.
+the appendix with one row per cell (of the first seed, with replicates). Derandomized
+and with no example database, so that every launch (CI or not) draws the same examples.
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from bench import matrix, report, run_matrix
+from bench.report.document import first_seed_cells
 from bench.validation import VALIDATION
 
 #: scheme -> (robot, path, path size [m]): the shipped tasks, small enough to stay fast
@@ -95,4 +96,7 @@ def test_a_report_never_crashes_nor_warns(document, validated):
     assert "## Figures" in text and "## Ranking across scenarios" in text
     appendix = text.split("\n## Appendix: results per scheme, mode and noise\n")[1]
     labels = tuple(f"| {label} " for label in run.summary["solver"].unique())
-    assert sum(line.startswith(labels) for line in appendix.splitlines()) == len(run.summary)
+    # one row per cell; with replicates, per cell of the first seed (the statistics pool all)
+    first = first_seed_cells(run.summary)
+    cells = len(run.summary) if first is None else len(first)
+    assert sum(line.startswith(labels) for line in appendix.splitlines()) == cells
