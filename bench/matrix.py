@@ -60,12 +60,9 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
-
-from bench.config_errors import Errors, suggest, timing_problem
-from problems.errors import ConfigError
 
 MODES = ("closed-loop", "lockstep")
 #: What a scenario is for (its ``role`` key): the report's main sections take the "main"
@@ -310,74 +307,12 @@ class Matrix:
         text = json.dumps(covered, sort_keys=True, default=str)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
-    def select(
-        self,
-        solvers: list[str] | None = None,
-        schemes: list[str] | None = None,
-        noises: list[str] | None = None,
-        modes: list[str] | None = None,
-        duration: float | None = None,
-        period: float | None = None,
-        engine: str | None = None,
-    ) -> Matrix:
-        """A sub-matrix (command-line filters and overrides: ``engine`` for every
-        scenario), validated again."""
-        errors = Errors(self.source)
-        for flag, wanted, valid in (
-            ("--solvers", solvers, _labels(self.solvers)),
-            ("--schemes", schemes, sorted({s.scheme for s in self.scenarios})),
-            ("--noises", noises, sorted({s.noise for s in self.scenarios})),
-            ("--modes", modes, sorted({s.mode for s in self.scenarios})),
-        ):
-            for item in wanted or []:
-                if item not in valid:
-                    errors.add(
-                        flag,
-                        f"{item!r} is not in this matrix{suggest(item, valid)}; it has: {', '.join(valid)}",
-                    )
-        for flag, value in (("--duration", duration), ("--period", period)):
-            if value is not None and not (math.isfinite(value) and value > 0):
-                errors.add(flag, f"must be a positive number of seconds, got {value}")
-        errors.raise_if_any()
-        scenarios = [
-            s for s in self.scenarios
-            if (not schemes or s.scheme in schemes) and (not noises or s.noise in noises)
-            and (not modes or s.mode in modes)
-        ]  # fmt: skip
-        scenarios = [
-            replace(
-                s,
-                duration=duration or s.duration,
-                period=period or s.period,
-                engine=engine or s.engine,
-            )
-            for s in scenarios
-        ]
-        # Most steps first: one line for an override that breaks several timings.
-        pairs = sorted(
-            {(s.period, s.duration) for s in scenarios}, key=lambda p: (-p[1] / p[0], p[0])
-        )
-        problems = [problem for pair in pairs if (problem := timing_problem(*pair))]
-        if problems:
-            more = f" (and {len(problems) - 1} other timings)" if len(problems) > 1 else ""
-            errors.add("--period/--duration", problems[0] + more)
-        errors.raise_if_any()
-        chosen = [
-            s for s in self.solvers
-            if not solvers or s.label in solvers or s.label.split("@")[0] in solvers
-        ]  # fmt: skip
-        result = replace(self, scenarios=tuple(scenarios), solvers=tuple(chosen))
-        result = replace(result, scenarios=tuple(s for s in scenarios if result.solvers_of(s)))
-        if not result.scenarios:
-            raise ConfigError(f"{self.source}: the filters leave no cell to run")
-        return result
+    def select(self, **filters: Any) -> Matrix:
+        """A sub-matrix (command-line filters and overrides: solvers, schemes, noises,
+        modes, duration, period, engine), validated again (:func:`bench.matrix_select.select`)."""
+        from bench.matrix_select import select
 
-
-def _labels(specs) -> list[str]:
-    """The solver labels a filter may name: each label, and the base label of a grid's
-    points ("ie-rnn" for "ie-rnn@nu1=100")."""
-    labels = [s.label for s in specs]
-    return labels + sorted({x.split("@")[0] for x in labels if "@" in x} - set(labels))
+        return select(self, **filters)
 
 
 #: Scenario fields added after runs were committed: left out of meta.json and the hash

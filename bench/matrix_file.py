@@ -16,13 +16,11 @@ import numpy as np
 import solvers as solver_registry
 from bench.assembly import limit_options
 from bench.config_errors import (
-    MAX_TIMEOUT,
     Errors,
     check_keys,
     finite_params,
     number,
     suggest,
-    timing_problem,
 )
 from bench.grid import expand_scenario, expand_solver
 from bench.matrix import (
@@ -33,23 +31,12 @@ from bench.matrix import (
     Scenario,
     SolverSpec,
 )
+from bench.matrix_settings import ENGINES, SETTINGS, check_timing, parse_settings  # noqa: F401
 from bench.matrix_tables import parse_limits, parse_noises
 from problems import paths, robots, schemes
 from problems.errors import ConfigError
 
-#: The engines a matrix may ask for (:mod:`bench.engine`).
-ENGINES = ("reference", "compiled")
 _TOP_KEYS = {"name", "description", "settings", "scenarios", "solvers"}
-_SETTINGS = {
-    "period": (float, 1e-3),
-    "duration": (float, 8.0),
-    "record_every": (int, 10),
-    "seed": (int, 0),
-    "warmup_steps": (int, 20),
-    "step_timeout": (float, 0.0),
-    "cell_timeout": (float, 0.0),
-    "engine": (str, "reference"),
-}
 _SCENARIO_KEYS = {
     "limits",
     "name",
@@ -64,7 +51,7 @@ _SCENARIO_KEYS = {
     "q0",
     "solvers",
 }
-_SCENARIO_KEYS |= set(_SETTINGS) | {"seeds"}
+_SCENARIO_KEYS |= set(SETTINGS) | {"seeds"}
 _SOLVER_KEYS = {"name", "label", "params", "y0", "extra"}
 #: The scheme options a scenario sets by other keys than ``gains``.
 _ELSEWHERE = {"robot": "robot", "path": "path", "limits": "limits", "limit_gain": "limits.gain",
@@ -72,57 +59,6 @@ _ELSEWHERE = {"robot": "robot", "path": "path", "limits": "limits", "limit_gain"
 #: The joint count of each robot a matrix named (loading an arm takes a while; the
 #: workload estimate, :mod:`bench.workload_guard`, needs only this).
 JOINTS: dict[str, int] = {}
-
-
-def _check_timing(errors: Errors, key: str, period: float, duration: float) -> None:
-    if period <= 0:
-        errors.add(f"{key}.period", f"must be > 0 s, got {period}")
-    if duration <= 0:
-        errors.add(f"{key}.duration", f"must be > 0 s, got {duration}")
-    if period > 0 and duration > 0:
-        problem = timing_problem(period, duration)
-        if problem:
-            errors.add(f"{key}.period" if period > duration else f"{key}.duration", problem)
-
-
-def _engine(errors: Errors, key: str, value: Any) -> str | None:
-    """The ``engine`` setting: a key of :data:`bench.engine.ENGINES` (the name kept here,
-    so that reading a matrix does not load the compiled kernels)."""
-    if value in ENGINES:
-        return value
-    errors.add(
-        key,
-        f"unknown engine {value!r}{suggest(str(value), ENGINES)}; valid engines: {', '.join(ENGINES)}",
-    )
-    return None
-
-
-def _settings(errors: Errors, where: str, table: dict, defaults: dict[str, Any]) -> dict[str, Any]:
-    out = dict(defaults)
-    for key, (kind, _) in _SETTINGS.items():
-        if key in table and kind is str:
-            value = _engine(errors, f"{where}.{key}" if where else key, table[key])
-            if value is not None:
-                out[key] = value
-        elif key in table:
-            value = number(errors, f"{where}.{key}" if where else key, table[key], kind)
-            if value is not None:
-                out[key] = value
-    # Only the keys of this table: the defaults were checked where they were given.
-    given = {key for key in _SETTINGS if key in table}
-    for key in given & {"record_every"}:
-        if out[key] < 1:
-            errors.add(f"{where}.{key}", f"must be >= 1, got {out[key]}")
-    for key in given & {"seed", "warmup_steps", "step_timeout", "cell_timeout"}:
-        if out[key] < 0:
-            errors.add(f"{where}.{key}", f"must be >= 0, got {out[key]}")
-    for key in given & {"step_timeout", "cell_timeout"}:
-        if out[key] > MAX_TIMEOUT:
-            errors.add(
-                f"{where}.{key}",
-                f"must be at most {MAX_TIMEOUT:g} s (11.6 days; 0: no limit), got {out[key]:g}",
-            )
-    return out
 
 
 def _parse_solvers(errors: Errors, document: dict) -> list[SolverSpec]:
@@ -200,9 +136,9 @@ def _parse_scenario(
             )
             return []
         names[field_name] = value
-    settings = _settings(errors, key, table, defaults)
+    settings = parse_settings(errors, key, table, defaults)
     if "period" in table or "duration" in table:  # else settings' check covers it
-        _check_timing(errors, key, settings["period"], settings["duration"])
+        check_timing(errors, key, settings["period"], settings["duration"])
     gains = finite_params(errors, f"{key}.gains", table.get("gains", {}))
     limits = parse_limits(errors, f"{key}.limits", table.get("limits"))
     size = table.get("path_size")
@@ -311,11 +247,11 @@ def parse(document: dict, source: str = "<matrix>") -> Matrix:
     if not isinstance(settings_table, dict):
         errors.add("settings", "must be a table")
         settings_table = {}
-    check_keys(errors, "settings", settings_table, set(_SETTINGS))
-    defaults = _settings(
-        errors, "settings", settings_table, {k: d for k, (_, d) in _SETTINGS.items()}
+    check_keys(errors, "settings", settings_table, set(SETTINGS))
+    defaults = parse_settings(
+        errors, "settings", settings_table, {k: d for k, (_, d) in SETTINGS.items()}
     )
-    _check_timing(errors, "settings", defaults["period"], defaults["duration"])
+    check_timing(errors, "settings", defaults["period"], defaults["duration"])
     raw = document.get("scenarios", [])
     if not isinstance(raw, list) or not all(isinstance(s, dict) for s in raw):
         errors.add("scenarios", "must be an array of tables ([[scenarios]])")

@@ -8,9 +8,9 @@ params: :data:`NEURAL_PARAMS`, :data:`EXACT_PARAMS`. info, written on a failure 
 it is long: [reason, value, t], value ||E|| (ERROR_BOUND), h nu1 phi'(0) (UNSTABLE), m
 (RANK_DEFICIENT; J's singular values follow) or n + m (BAD_Y0), t the message's (NaN after
 ``reset``: step0's). State: [ready, halt reason, halt t, halt value, stable h, Y, integral].
-No reference counts (numba's internal ``_nrt``), literal sizes (6 joints unrolled); KKT by
-Schur complement (Cholesky of Q, J Q^-1 J') or else LAPACK, as the reference; J's rank by
-a Cholesky of J J' - (tol^2 + 1e-12) max(trace, 1) I or else ``singular_values_of``.
+No reference counts (internal ``_nrt``), literal sizes (6 joints unrolled). KKT solve by
+Schur complement (Cholesky of Q, J Q^-1 J') else LAPACK's; J's rank by a Cholesky of J J' -
+(tol^2 + 1e-12) max(trace, 1) I else the reference's ``singular_values_of``.
 """
 
 from __future__ import annotations
@@ -56,7 +56,7 @@ def state_size(code: int, n: int, m: int) -> int:
 
 @_jit
 def work_size(code: int, n: int, m: int) -> int:
-    """Length of the scratch array: LU, pivots, 1 / U_ii, 8 vectors (n + m), J J'."""
+    """Length of the scratch array: Schur blocks, reciprocals, 8 vectors (n + m), J J'."""
     return (n + m) * (n + m + 10) + m * m
 
 
@@ -80,8 +80,7 @@ def _cholesky(w, a, size, ratio, r):
             if i != k:
                 w[a + i * size + k] = total * w[r + k]
             elif total > ratio * top:
-                w[a + i * size + i] = math.sqrt(total)
-                w[r + i] = 1.0 / w[a + i * size + i]
+                w[a + i * size + i], w[r + i] = math.sqrt(total), 1.0 / math.sqrt(total)
             else:
                 return False
     return True
@@ -363,11 +362,10 @@ def condition_number(j_mat) -> float:
         p = math.sqrt(((a - q) ** 2 + (b - q) ** 2 + (c - q) ** 2 + 2 * off) / 6) + 1e-300
         a, b, c, d, e, f = (a - q) / p, (b - q) / p, (c - q) / p, d / p, e / p, f / p
         r = (a * (b * c - f * f) - d * (d * c - f * e) + e * (d * f - b * e)) / 2
-        if abs(r) < 1 - 1e-6:
-            angle = math.acos(r) / 3
-            low = q + 2 * p * math.cos(angle + 2 * math.pi / 3)
-            if low > 1e-8 * max(3 * q, 1.0):
-                return math.sqrt(q + 2 * p * math.cos(angle)) / math.sqrt(low)
+        angle = math.acos(min(max(r, -1.0), 1.0)) / 3
+        low = q + 2 * p * math.cos(angle + 2 * math.pi / 3)
+        if abs(r) < 1 - 1e-6 and low > 1e-8 * max(3 * q, 1.0):
+            return math.sqrt(q + 2 * p * math.cos(angle)) / math.sqrt(low)
     return _reference(j_mat, 0.0, j_mat[0, :0])[1]
 
 
@@ -378,7 +376,9 @@ def message(
     step the harness records, "reset() raised ..."); ``t``: used where info has none."""
     when = float(info[2]) if len(info) > 2 and math.isfinite(info[2]) else float(t)
     value = float(info[1]) if len(info) > 1 else math.nan
-    count = int(value) if reason in (RANK_DEFICIENT, BAD_Y0) else 0  # info: 3 + m long
+    count = int(value) if reason in (RANK_DEFICIENT, BAD_Y0) else 0
+    if reason == RANK_DEFICIENT and len(info) < 3 + count:  # no singular values: no message
+        raise ValueError(f"info has {len(info)} entries; this message needs {3 + count}")
     head, rk4 = f"{name} diverged at t={when:.6g} s: ", code == NEURAL and params[_RK4] != 0.0
     raised = "reset() raised " if code == NEURAL else ""  # a neural solver: from reset only
     singular = f"{raised}SingularStepError: t={when:.6g} s: "

@@ -37,7 +37,7 @@ def _properties(schema: dict, name: str) -> set[str]:
 def test_the_schema_has_the_validators_keys_at_every_level(schema):
     """The validator (bench.matrix_file) is the authority; the schema may not drift."""
     assert set(schema["properties"]) == matrix_file._TOP_KEYS
-    assert _properties(schema, "Settings") == set(matrix_file._SETTINGS)
+    assert _properties(schema, "Settings") == set(matrix_file.SETTINGS)
     assert _properties(schema, "Scenario") == matrix_file._SCENARIO_KEYS
     assert _properties(schema, "Solver") == matrix_file._SOLVER_KEYS
     assert _properties(schema, "Noise") == {"kind", "scale", "channel", "vector"}
