@@ -101,6 +101,21 @@ def _warm_up(compiled_scheme, step, exact_params, q0) -> None:
     _WARM.add(key)
 
 
+def precompile() -> None:
+    """Compile (or load from numba's cache) the rollout in this process: the parent of a
+    run calls it before its workers start, so that on a fresh checkout the kernels are
+    compiled once, not by every worker at the same time (each would take half a minute
+    and a few hundred MB); the workers then load them from the cache."""
+    from problems import paths, robots, schemes
+
+    robot = robots.load("jaco2")
+    path = paths.load("starfish", duration=1.0, origin=robot.position(robot.q0))
+    scheme = compiled_schemes.compile_scheme(schemes.load("repetitive-motion", robot, path))
+    for name in ("ie-rnn", "exact"):  # the solver's code is a value: one compile serves all
+        step = solver_registry.load(name).compiled_step()
+        _warm_up(scheme, step, solver_registry.load("exact").compiled_step().params, robot.q0)
+
+
 def _limits_placeholder(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return np.full(n, -np.inf), np.full(n, np.inf), np.full(n, np.inf)
 

@@ -126,6 +126,10 @@ def _run_locked(matrix, directory, executor, jobs, scheduler, resume, progress, 
             bar.update(len(job.cells), job.steps, costs[_job_key(job)])
         return lost_jobs
 
+    if any(j.scenario.engine == "compiled" and j.scenario.mode == "closed-loop" for j in pending):
+        from bench import engine
+
+        engine.precompile()  # once here, not in every worker at once (time and memory)
     # The executor is started before anything is written: an unreachable scheduler
     # leaves no run directory behind.
     with executors.executor(executor, jobs, scheduler, connect_timeout) as submit_all:
