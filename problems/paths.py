@@ -33,6 +33,7 @@ CurveFunction = Callable[[float], tuple[tuple[float, ...], tuple[float, ...]]]
 
 
 _jit = numba.njit(cache=True, nogil=True)
+_closure_jit = numba.njit(cache=False, nogil=True)  # see _dispatch
 
 
 @_jit
@@ -142,10 +143,15 @@ _CODES = {curve: code for code, (curve, _, _) in enumerate(CURVES.values())}
 def _dispatch(curves: tuple[CurveFunction, ...]):
     """One compiled ``pick(code, phi) = curves[code](phi)``, a chain of compiled
     two-way choices built from the table (numba cannot index a tuple of functions at
-    run time); a code past the end picks the last curve."""
+    run time); a code past the end picks the last curve.
+
+    The closures are not cached: numba's cache keys them by name and line, which all the
+    choices share, so that a process could load another curve's choice from the cache
+    (found: butterfly cells drawn against another curve's start in worker processes of a
+    fresh checkout). The cached functions that call the dispatch embed its code."""
     last = curves[-1]
 
-    @_jit
+    @_closure_jit
     def pick(code, phi):
         return last(phi)
 
@@ -155,7 +161,7 @@ def _dispatch(curves: tuple[CurveFunction, ...]):
 
 
 def _choice(code: int, curve: CurveFunction, rest):
-    @_jit
+    @_closure_jit
     def pick(index, phi):
         if index == code:
             return curve(phi)
