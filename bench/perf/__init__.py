@@ -45,7 +45,7 @@ def main(out: str | Path, cores: bool = True) -> list[Figure]:
     figures += scaling.cores_figures(core_rows)
     figures.append(scaling.memory_figure())  # after the pool runs: their workers count
     figures.append(scaling.steps_figure(steps))
-    figures += engine_figures.committed_figures()
+    figures += engine_figures.committed_figures(out)
     figures.sort(key=lambda figure: FIGURES.index(figure.key))  # perf.csv's order
     output.write_csv(directory / "scaling_steps.csv", steps)
     output.write_csv(directory / "scaling_dof.csv", dof)

@@ -80,19 +80,21 @@ def compiled_figures(repeat: int = 3) -> list[Figure]:
     return out_real + out_step
 
 
-def _meta(run: str) -> dict:
-    path = RESULTS / run / "meta.json"
+def _meta(path: Path) -> dict:
     try:
-        return json.loads(path.read_text())
+        return json.loads((path / "meta.json").read_text())
     except (OSError, ValueError):
         return {}
 
 
-def committed_figures() -> list[Figure]:
-    """The committed runs' own wall times [s] and peak memory [MB] (NaN where a run or its
-    record is missing); the baseline printed is the target."""
+def committed_figures(directory: str | Path | None = None) -> list[Figure]:
+    """The runs' own wall times [s] and peak memory [MB]: the paper run in ``directory``
+    (``ndqp perf --out``'s; default the committed ``results/latest``) and the montecarlo
+    run beside it (``../montecarlo``); NaN where a run or its record is missing. The
+    baseline printed is the target."""
     nan = float("nan")
-    montecarlo, paper = _meta("montecarlo"), _meta("latest")
+    paper_dir = RESULTS / "latest" if directory is None else Path(directory)
+    montecarlo, paper = _meta(paper_dir.parent / "montecarlo"), _meta(paper_dir)
     memory = (montecarlo.get("peak_rss_mb") or {}).get("bound", nan)
     return [
         Figure("montecarlo-wall", float(montecarlo.get("elapsed_s", nan)), 360.0),

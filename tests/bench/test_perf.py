@@ -273,6 +273,7 @@ def test_committed_figures_read_the_runs_own_records(tmp_path, monkeypatch):
     )
     monkeypatch.setattr(engine_figures, "RESULTS", tmp_path)
     wall, memory, default = engine_figures.committed_figures()
+    assert engine_figures.committed_figures(tmp_path / "latest")[0].value == 300.0
     assert (wall.key, wall.value, wall.met) == ("montecarlo-wall", 300.0, "yes")
     assert (memory.value, memory.met) == (900.0, "yes")
     assert default.key == "default-run-wall" and np.isnan(default.value) and default.met == "no"
