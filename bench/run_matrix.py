@@ -16,6 +16,7 @@ from bench import meta as run_meta
 from bench.estimate import cost_table, job_cost
 from bench.interrupts import Terminated
 from bench.matrix import Matrix
+from bench.memory_probe import TreeMemory
 from bench.progress import Progress
 from bench.store import RunDirectory
 
@@ -91,13 +92,15 @@ def run(
             f"unknown executor {executor!r}; valid executors: {', '.join(executors.EXECUTORS)}"
         )
     directory = RunDirectory(Path(out))
-    with run_lock.hold(directory.path, "run"), run_files.tracking(directory.path):
+    with run_lock.hold(directory.path, "run"), run_files.tracking(directory.path), \
+            TreeMemory() as memory:  # fmt: skip
         return _run_locked(matrix, directory, executor, jobs, scheduler, resume, progress,
-                           overwrite, connect_timeout, session_started, mixed_versions)  # fmt: skip
+                           overwrite, connect_timeout, session_started, mixed_versions,
+                           memory)  # fmt: skip
 
 
 def _run_locked(matrix, directory, executor, jobs, scheduler, resume, progress, overwrite,
-                connect_timeout, session_started, mixed_versions) -> RunReport:  # fmt: skip
+                connect_timeout, session_started, mixed_versions, memory) -> RunReport:  # fmt: skip
     """:func:`run` with the directory's lock held."""
     matrix_hash = matrix.hash
     done = directory.open(matrix_hash, matrix.name, resume, overwrite, matrix)
@@ -172,7 +175,7 @@ def _run_locked(matrix, directory, executor, jobs, scheduler, resume, progress, 
         noted = summary[summary["engine_note"].astype(str) != ""]
         report.engine_notes = dict(zip(noted["cell"], noted["engine_note"], strict=True))
     meta.update(
-        peak_rss_mb=_peak_rss_mb(jobs),
+        peak_rss_mb=_peak_rss_mb(jobs, memory),
         reference_engine_cells=report.engine_notes,
         finished=run_meta.now(), complete=report.complete, lost_cells=sorted(report.lost),
         elapsed_s=earlier_s + time.perf_counter() - session_started,
@@ -181,14 +184,16 @@ def _run_locked(matrix, directory, executor, jobs, scheduler, resume, progress, 
     return report
 
 
-def _peak_rss_mb(jobs: int) -> dict[str, float]:
-    """This session's peak resident memory [MB]: the parent's, the largest finished
-    worker's (Linux reports only the largest child's), and their bound for the whole run,
-    parent + jobs x largest worker (the workers' peaks need not coincide)."""
+def _peak_rss_mb(jobs: int, memory: TreeMemory) -> dict[str, float]:
+    """This session's peak resident memory [MB]: the parent's and its workers' together,
+    sampled (``sampled``, :class:`bench.memory_probe.TreeMemory`); the parent's own peak,
+    the largest finished worker's (Linux reports only the largest child's), and their
+    upper bound, parent + jobs x largest worker (the peaks need not coincide)."""
+    memory.sample()
     parent = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # KiB on Linux
     worker = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
-    return {"parent": round(parent, 1), "largest_worker": round(worker, 1),
-            "bound": round(parent + jobs * worker, 1)}  # fmt: skip
+    return {"sampled": round(memory.peak_mb, 1), "parent": round(parent, 1),
+            "largest_worker": round(worker, 1), "bound": round(parent + jobs * worker, 1)}  # fmt: skip
 
 
 def _job_key(job) -> tuple:

@@ -95,7 +95,7 @@ def committed_figures(directory: str | Path | None = None) -> list[Figure]:
     nan = float("nan")
     paper_dir = RESULTS / "latest" if directory is None else Path(directory)
     montecarlo, paper = _meta(paper_dir.parent / "montecarlo"), _meta(paper_dir)
-    memory = (montecarlo.get("peak_rss_mb") or {}).get("bound", nan)
+    memory = (montecarlo.get("peak_rss_mb") or {}).get("sampled", nan)
     return [
         Figure("montecarlo-wall", float(montecarlo.get("elapsed_s", nan)), 360.0),
         Figure("montecarlo-memory", float(memory), 2048.0),

@@ -168,7 +168,7 @@ TARGETS: dict[str, Target] = {
         issue=18,
     ),
     "montecarlo-memory": _T(
-        "montecarlo matrix: peak memory, parent + workers x largest worker [MB] (meta.json)",
+        "montecarlo matrix: peak memory of the run, parent and workers sampled [MB] (meta.json)",
         2048.0,
         "MB",
         issue=18,

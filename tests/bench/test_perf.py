@@ -269,7 +269,7 @@ def test_perf_script_runs(tmp_path):
 def test_committed_figures_read_the_runs_own_records(tmp_path, monkeypatch):
     (tmp_path / "montecarlo").mkdir()
     (tmp_path / "montecarlo" / "meta.json").write_text(
-        json.dumps({"elapsed_s": 300.0, "peak_rss_mb": {"bound": 900.0}})
+        json.dumps({"elapsed_s": 300.0, "peak_rss_mb": {"sampled": 900.0}})
     )
     monkeypatch.setattr(engine_figures, "RESULTS", tmp_path)
     wall, memory, default = engine_figures.committed_figures()
