@@ -145,10 +145,9 @@ def _dispatch(curves: tuple[CurveFunction, ...]):
     two-way choices built from the table (numba cannot index a tuple of functions at
     run time); a code past the end picks the last curve.
 
-    The closures are not cached: numba's cache keys them by name and line, which all the
-    choices share, so that a process could load another curve's choice from the cache
-    (found: butterfly cells drawn against another curve's start in worker processes of a
-    fresh checkout). The cached functions that call the dispatch embed its code."""
+    The closures are not cached: numba's cache names them by name and line, which all
+    the choices share (a precaution; the cached functions that call the dispatch embed
+    its code)."""
     last = curves[-1]
 
     @_closure_jit
