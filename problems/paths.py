@@ -33,7 +33,6 @@ CurveFunction = Callable[[float], tuple[tuple[float, ...], tuple[float, ...]]]
 
 
 _jit = numba.njit(cache=True, nogil=True)
-_closure_jit = numba.njit(cache=False, nogil=True)  # see _dispatch
 
 
 @_jit
@@ -128,7 +127,7 @@ def combine_into(x, y, timing, size, start, origin, out) -> None:
 
 #: name -> (curve, the paper's size [m] or a sensible one, description): the one table
 #: of the curves defined here (compiled functions, as above). A curve's position in it
-#: is its code in the compiled dispatch below; a curve not in it (a user's Path) takes
+#: is its code in the compiled dispatch (_known_curve); a curve not in it (a user's Path) takes
 #: the general, uncompiled route.
 CURVES: dict[str, tuple[CurveFunction, float, str]] = {
     "starfish": (starfish, 0.08, "starfish of the paper's experiment 1 (size 0.08 m)"),
@@ -140,36 +139,27 @@ CURVES: dict[str, tuple[CurveFunction, float, str]] = {
 _CODES = {curve: code for code, (curve, _, _) in enumerate(CURVES.values())}
 
 
-def _dispatch(curves: tuple[CurveFunction, ...]):
-    """One compiled ``pick(code, phi) = curves[code](phi)``, a chain of compiled
-    two-way choices built from the table (numba cannot index a tuple of functions at
-    run time); a code past the end picks the last curve.
+@_jit
+def _known_curve(code, phi):
+    """``CURVES``' curve number ``code`` at phi (a code past the end: the last curve).
 
-    The closures are not cached: numba's cache names them by name and line, which all
-    the choices share (a precaution; the cached functions that call the dispatch embed
-    its code)."""
-    last = curves[-1]
-
-    @_closure_jit
-    def pick(code, phi):
-        return last(phi)
-
-    for code in range(len(curves) - 2, -1, -1):
-        pick = _choice(code, curves[code], pick)
-    return pick
-
-
-def _choice(code: int, curve: CurveFunction, rest):
-    @_closure_jit
-    def pick(index, phi):
-        if index == code:
-            return curve(phi)
-        return rest(index, phi)
-
-    return pick
+    Written out, not built from the table by closures: closures made by one factory share
+    a name, and numba's cached code of two processes could then call each other's (found:
+    in the workers of a fresh checkout, Path.positions of the butterfly evaluated the
+    circle, a position error of 25 mm at t = 0). The assertion below keeps it the table's.
+    """
+    if code == 0:
+        return starfish(phi)
+    if code == 1:
+        return butterfly(phi)
+    if code == 2:
+        return circle(phi)
+    return lissajous(phi)
 
 
-_known_curve = _dispatch(tuple(curve for curve, _, _ in CURVES.values()))
+assert [curve for curve, _, _ in CURVES.values()] == [starfish, butterfly, circle, lissajous], (
+    "problems.paths: _known_curve must list CURVES in its order"
+)
 
 
 @_jit

@@ -108,7 +108,6 @@ def test_every_curve_of_the_table_has_its_compiled_code():
     assert set(paths.names()) == set(paths.CURVES)
 
 
-def test_a_dispatch_is_derived_from_any_table():
-    circle, starfish = paths.circle, paths.starfish
-    pick = paths._dispatch((circle, starfish, circle))
-    assert [pick(code, 0.3) for code in range(3)] == [circle(0.3), starfish(0.3), circle(0.3)]
+def test_the_compiled_dispatch_picks_each_curve_of_the_table():
+    for code, (curve, _, _) in enumerate(paths.CURVES.values()):
+        assert paths._known_curve(code, 0.3) == curve(0.3)
