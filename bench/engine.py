@@ -26,14 +26,13 @@ import time
 from typing import Any
 
 import numpy as np
-import pandas as pd
 
 import solvers as solver_registry
-from bench import engine_kernel, schema
+from bench import engine_kernel
 from bench.assembly import Problem, build
 from bench.matrix import Cell, Job, Scenario, SolverSpec
 from bench.matrix_file import ENGINES  # noqa: F401  (one definition)
-from bench.recording import CellOutput, _summarise, cell_keys
+from bench.recording import CellOutput, _summarise, cell_keys, step_table
 from problems.schemes import compiled as compiled_schemes
 from solvers import compiled as compiled_solvers
 
@@ -200,26 +199,16 @@ def _output(scenario, spec, problem, solver, step, out: _Rollout, count: int, ro
     recorded = _recorded_steps(count, scenario.record_every)
     slots = np.where(recorded % scenario.record_every == 0, recorded // scenario.record_every, -1)
     slots[-1] = -1  # the last step's vectors are in the last row
-    q, dq, ddq, x = (vectors[slots] for vectors in out.vectors)
-    per_row = {"q": list(q), "dq": list(dq), "ddq": list(ddq), "x": list(x)}
+    for name, vectors in zip(("q", "dq", "ddq", "x"), out.vectors, strict=True):
+        per_step: list = [None] * count  # the kernel kept the recorded steps' vectors only
+        for k, row in zip(recorded, vectors[slots], strict=True):
+            per_step[k] = row
+        values[name] = per_step
     rollout_us = rollout_s / max(count, 1) * 1e6
     summary = _summarise(values, count, ok)
     summary.update(wall_s=time.perf_counter() - wall_start, **keys, engine="compiled",
                    engine_note="", rollout_us_per_step=rollout_us)  # fmt: skip
-    data: dict[str, Any] = {}
-    for name in _STEP_VALUES:
-        column = per_row.get(name)
-        if column is None:
-            column = values.get(name)
-            column = np.full(len(recorded), np.nan) if column is None else column[recorded]
-        data[name] = column
-    for name, value in keys.items():
-        data[name] = np.full(len(recorded), value, dtype=object if isinstance(value, str) else None)
-    frame = schema.conform(pd.DataFrame(data), schema.STEP_COLUMNS)
-    return CellOutput(cell.id, frame, summary)
-
-
-_STEP_VALUES = [c.name for c in schema.STEP_COLUMNS if c.name not in schema.KEY_NAMES]
+    return CellOutput(cell.id, step_table(values, recorded, keys), summary)
 
 
 def _recorded_steps(count: int, record_every: int) -> np.ndarray:

@@ -120,7 +120,7 @@ class Recorder:
         )  # fmt: skip
         summary = _summarise(values, count, ok)
         summary.update(wall_s=time.perf_counter() - self.wall_start, **self.keys)
-        return CellOutput(cell.id, _table(values, rows, self.keys), summary)
+        return CellOutput(cell.id, step_table(values, rows, self.keys), summary)
 
 
 #: (fill, dtype) of the message, backend_solve_s and iterations arrays, filled at the
@@ -128,10 +128,11 @@ class Recorder:
 _ROW_ONLY = (("", object), (np.nan, float), (np.nan, float))
 
 
-def _table(values: dict[str, Any], rows: np.ndarray, keys: dict[str, Any]) -> pd.DataFrame:
+def step_table(values: dict[str, Any], rows: np.ndarray, keys: dict[str, Any]) -> pd.DataFrame:
     """The step table: the recorded ``rows`` of every step's ``values`` and the key
     columns, built column by column in :data:`bench.schema.STEP_COLUMNS`' order and
-    dtypes (what :func:`bench.schema.conform` would make of them, without its copies)."""
+    dtypes (what :func:`bench.schema.conform` would make of them, without its copies).
+    Both engines make their tables with it (:mod:`bench.engine`)."""
     count, data = len(rows), {}
     # The string keys converted once, then each repeated by a take (not row by row).
     strings = [c.name for c in schema.STEP_COLUMNS if c.name in keys and c.dtype == "string"]
